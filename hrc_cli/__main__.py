@@ -1,0 +1,3 @@
+from hrc_cli.cli import main
+
+main()

@@ -1,0 +1,58 @@
+"""`hrc collaborate`: run pHRC sessions (iterative learning, force-impulse or LSTM intention)."""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from hrc_cli.commands.common import DriverOpt, FtOpt, HostOpt, JsonOpt, ProfileOpt, SeedOpt
+from hrc_cli.errors import InputError
+from hrc_cli.io.profiles import load_profile
+from hrc_cli.sessions import SessionArgs
+from hrc_cli.ui import Ui
+
+MODES = {"none": "learning", "impulse": "impulse", "lstm": "slots"}
+ALIGN = ("projection", "dtw", "phase")
+
+
+def collaborate(
+    driver: DriverOpt = "sim",
+    profile: ProfileOpt = None,
+    cycles: Annotated[int, typer.Option("--cycles", "-n", min=1, help="Learning cycles (repetitions).")] = 8,
+    align: Annotated[str, typer.Option(help="Alignment of each cycle to the reference: projection | dtw | phase.")] = "projection",
+    intent: Annotated[str, typer.Option(help="Intention source: none (learning cycles) | impulse (force) | lstm (hand motion).")] = "none",
+    task: Annotated[str | None, typer.Option(help="Task of the profile's scenario: rod | curtain-wall | slots.")] = None,
+    skill: Annotated[Path | None, typer.Option(help="Skill file (JSON) to start from [default: the task's shipped demo].")] = None,
+    model: Annotated[Path | None, typer.Option(help="Intention model (.pt) for --intent lstm.")] = None,
+    net: Annotated[str, typer.Option(help="Network for --intent lstm: optinet | handnet.")] = "optinet",
+    runs: Annotated[int, typer.Option(min=1, help="Independent runs (episodes) for the intention modes.")] = 1,
+    seed: SeedOpt = 0,
+    host: HostOpt = None,
+    ft: FtOpt = None,
+    realtime: Annotated[bool, typer.Option(help="Pace the simulation at wall-clock speed.")] = False,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Run directory for recordings, policy and summary.json.")] = Path("runs/collaborate"),
+    json_out: JsonOpt = False,
+) -> None:
+    """Work with the robot: it reads your intention and improves the skill cycle by cycle.
+
+    Example: hrc collaborate --driver sim --profile rod-groove --cycles 8 --align projection -o runs/rod
+    """
+    if align not in ALIGN:
+        raise InputError(f"--align must be one of {', '.join(ALIGN)}, got {align!r}")
+    if intent not in MODES:
+        raise InputError(f"--intent must be one of {', '.join(MODES)}, got {intent!r}")
+    ui = Ui(json_mode=json_out)
+    args = SessionArgs(
+        profile=load_profile(profile), driver=driver, out_dir=out, ui=ui, seed=seed, cycles=cycles,
+        align=align, task=task, skill=skill, model=model, net=net, host=host, ft=ft, realtime=realtime, runs=runs,
+    )
+    session = importlib.import_module(f"hrc_cli.sessions.{MODES[intent]}")
+    summary = session.run(args)
+    ui.result(summary)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("collaborate")(collaborate)

@@ -1,0 +1,50 @@
+"""Options shared by every command, so `--driver`, `--profile`, `--json` read the same everywhere."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from hrc_cli.errors import InputError
+
+DriverOpt = Annotated[
+    str,
+    typer.Option("--driver", "-d", help="Device: 'sim' (MuJoCo physics + simulated operator) or 'ur' (UR arm over RTDE)."),
+]
+ProfileOpt = Annotated[
+    str | None,
+    typer.Option("--profile", "-p", help="Profile name in profiles/ or path to a TOML file [default: default]."),
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print a machine-readable result on stdout (human output suppressed).")]
+SeedOpt = Annotated[int, typer.Option("--seed", help="Random seed of the simulated operator and sensor noise.")]
+HostOpt = Annotated[
+    str | None, typer.Option("--host", help="Robot controller IP address (--driver ur), e.g. 192.168.1.10.")
+]
+FtOpt = Annotated[
+    str | None,
+    typer.Option("--ft", help="External F/T sensor as KIND:PORT, e.g. robotiq:/dev/ttyUSB0, sri:socket://10.0.0.2:4008."),
+]
+
+
+def parse_vector(text: str | None, size: int, name: str) -> np.ndarray | None:
+    """'x,y,z' → array, or a one-line InputError naming the option."""
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.replace(" ", "").split(",") if v != ""]
+    except ValueError:
+        raise InputError(f"{name}: expected {size} comma-separated numbers, got {text!r}") from None
+    if len(values) != size or not np.all(np.isfinite(values)):
+        raise InputError(f"{name}: expected {size} comma-separated finite numbers, got {text!r}")
+    return np.array(values)
+
+
+def existing_file(path: Path, what: str) -> Path:
+    if not path.exists():
+        raise InputError(f"{what} not found: {path}")
+    if path.is_dir():
+        raise InputError(f"{what} is a directory, expected a file: {path}")
+    return path

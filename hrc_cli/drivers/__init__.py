@@ -1,0 +1,29 @@
+"""Drivers: choose an arm (and F/T sensor) by name; implementations import lazily."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hrc_cli.drivers.base import Arm, ArmState, SensorHealth, WrenchSample, WrenchSensor
+from hrc_cli.errors import InputError
+from hrc_cli.io.profiles import Profile
+
+DRIVERS = ("sim", "ur")
+
+__all__ = ["DRIVERS", "Arm", "ArmState", "SensorHealth", "WrenchSample", "WrenchSensor", "open_arm"]
+
+
+def open_arm(driver: str, profile: Profile, **options: Any) -> Arm:
+    """Build (not start) the arm named by ``driver`` from the profile.
+
+    options: ``seed`` and ``task`` for the sim; ``host`` and ``ft`` (e.g. ``robotiq:/dev/ttyUSB0``) for ur.
+    """
+    if driver == "sim":
+        from hrc_cli.drivers.sim import SimArm
+
+        return SimArm.from_profile(profile, **options)
+    if driver == "ur":
+        from hrc_cli.drivers.ur import UrArm
+
+        return UrArm.from_profile(profile, **options)
+    raise InputError(f"unknown driver {driver!r}", hint=f"choose one of: {', '.join(DRIVERS)}")

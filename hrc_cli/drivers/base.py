@@ -1,0 +1,153 @@
+"""The driver interface every arm and wrench sensor implements (sim, UR over RTDE, serial F/T).
+
+Nothing above this layer knows which driver runs. Conventions (DESIGN.md): SI units, quaternions
+``(x, y, z, w)``, poses and wrenches in the robot base frame, time in float seconds on the
+driver's own clock.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ArmState:
+    """One sample of the arm: time (s), TCP pose (m, xyzw), TCP twist (m/s, rad/s), wrench (N, N·m)."""
+
+    t: float
+    pos: np.ndarray
+    quat: np.ndarray
+    lin_vel: np.ndarray
+    ang_vel: np.ndarray
+    wrench: np.ndarray  # (6,) force then torque, at the handle (external sensor) or the flange
+
+
+@dataclass(frozen=True)
+class WrenchSample:
+    """One F/T reading: host time (s), wrench (6,), the device's sequence number if it has one."""
+
+    t: float
+    wrench: np.ndarray
+    seq: int = -1
+
+
+@dataclass
+class SensorHealth:
+    """Counters the control loop's watchdog reads. Nothing is invented: bad frames are dropped and counted."""
+
+    samples: int = 0
+    bad_frames: int = 0     # checksum/CRC failures, malformed frames
+    rejected: int = 0       # NaN, saturated or out-of-range values
+    gaps: int = 0           # missing sequence numbers
+    resyncs: int = 0        # times the decoder searched for the next header
+    last_t: float = float("nan")
+    connected: bool = False
+    error: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def age(self, now: float) -> float:
+        """Seconds since the last good sample (inf if none)."""
+        return float("inf") if not np.isfinite(self.last_t) else now - self.last_t
+
+
+class WrenchSensor(ABC):
+    """A 6-axis force/torque sensor."""
+
+    @abstractmethod
+    def start(self) -> None: ...
+
+    @abstractmethod
+    def latest(self) -> WrenchSample | None:
+        """The newest good sample (bias removed), or None if none arrived yet."""
+
+    @abstractmethod
+    def zero(self, duration_s: float = 0.2) -> np.ndarray:
+        """Average readings for ``duration_s`` and subtract them from now on; returns the bias."""
+
+    @property
+    @abstractmethod
+    def health(self) -> SensorHealth: ...
+
+    @abstractmethod
+    def close(self) -> None: ...
+
+    def __enter__(self) -> WrenchSensor:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class Arm(ABC):
+    """A collaborative arm seen from the control loop.
+
+    The loop calls :meth:`state`, then one command (:meth:`servo_pose`, :meth:`speed` or nothing in
+    teach mode), then :meth:`wait_period`, once per control period. :meth:`stop` is safe to call at
+    any time, repeatedly, also after a fault.
+    """
+
+    name: str = "arm"
+
+    @property
+    @abstractmethod
+    def period(self) -> float:
+        """Control period in seconds (e.g. 0.002 for 500 Hz)."""
+
+    @abstractmethod
+    def start(self) -> None:
+        """Connect (real) or build the model (sim). Raises DeviceError with what to check."""
+
+    @abstractmethod
+    def state(self) -> ArmState: ...
+
+    @abstractmethod
+    def teach_mode(self, enabled: bool) -> None:
+        """Compliant, gravity-compensated, back-drivable (kinesthetic teaching) when enabled."""
+
+    @abstractmethod
+    def servo_pose(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        """Track this TCP pose from now on (position-controlled; admittance lives in the loop)."""
+
+    @abstractmethod
+    def speed(self, lin_vel: np.ndarray, ang_vel: np.ndarray) -> None:
+        """Move the TCP at this twist (m/s, rad/s) until the next command."""
+
+    @abstractmethod
+    def wait_period(self) -> None:
+        """Block until the next control period (real) or advance the physics one period (sim)."""
+
+    @abstractmethod
+    def stop(self) -> None:
+        """Stop motion now (decelerate within limits) and hold."""
+
+    @abstractmethod
+    def close(self) -> None: ...
+
+    # Optional hooks with safe defaults -------------------------------------------------------------
+
+    def begin_episode(self, index: int) -> None:
+        """A new repetition starts (the sim's operator draws its next plan; a real arm does nothing)."""
+        return None
+
+    def ground_truth(self) -> dict[str, np.ndarray | float] | None:
+        """What only a simulation knows (operator's intended pose, applied force, intention), else None."""
+        return None
+
+    def healthy(self, now: float | None = None) -> str | None:
+        """None when every input is fresh, else a one-line reason the loop must stop."""
+        return None
+
+    def __enter__(self) -> Arm:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            self.stop()
+        finally:
+            self.close()

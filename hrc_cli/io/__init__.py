@@ -1,0 +1,1 @@
+"""Files: recordings (MCAP), skill files (JSON), profiles (TOML), run directories."""

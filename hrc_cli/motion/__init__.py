@@ -1,0 +1,1 @@
+"""Math of motion: pure numpy/scipy, no I/O, no clocks, no devices."""

@@ -1,0 +1,89 @@
+"""Terminal output: human output on stderr with rich, machine output (--json) on stdout.
+
+Keeping the two apart means `hrc ... --json | jq` always sees clean JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return _jsonable(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if hasattr(value, "__fspath__"):
+        return str(value)
+    return value
+
+
+def to_json(value: Any) -> str:
+    """JSON text of a result (numpy arrays and scalars converted, NaN/inf as null)."""
+    return json.dumps(_jsonable(value), indent=2)
+
+
+class Ui:
+    """One object per command run: prints tables and progress, and the JSON result at the end."""
+
+    def __init__(self, json_mode: bool = False, quiet: bool = False) -> None:
+        self.json_mode = json_mode
+        self.quiet = quiet or json_mode
+        self.err = Console(stderr=True, highlight=False)
+
+    def info(self, message: str) -> None:
+        if not self.quiet:
+            self.err.print(message)
+
+    def warn(self, message: str) -> None:
+        """Warnings always reach stderr, also in --json mode."""
+        self.err.print(f"[yellow]warning:[/yellow] {message}")
+
+    def table(self, title: str, columns: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:
+        if self.quiet:
+            return
+        table = Table(title=title, title_justify="left")
+        for col in columns:
+            table.add_column(col, justify="right" if "(" in col or col.startswith("#") else "left")
+        for row in rows:
+            table.add_row(*(_cell(v) for v in row))
+        self.err.print(table)
+
+    def result(self, payload: dict[str, Any]) -> None:
+        """The machine-readable result: printed on stdout with --json, else nothing."""
+        if self.json_mode:
+            sys.stdout.write(to_json(payload) + "\n")
+            sys.stdout.flush()
+
+    @contextmanager
+    def progress(self, description: str, total: float | None) -> Iterator[Any]:
+        """A progress bar on stderr; yields `advance(n=1)`. Silent in --json/quiet mode."""
+        if self.quiet:
+            yield lambda n=1: None
+            return
+        columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn()]
+        with Progress(*columns, console=self.err, transient=False) as bar:
+            task = bar.add_task(description, total=total)
+            yield lambda n=1: bar.advance(task, n)
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, float | np.floating):
+        return f"{value:.6g}"
+    return str(value)
