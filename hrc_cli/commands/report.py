@@ -1,9 +1,68 @@
-"""Placeholder until the owning issue lands its command(s)."""
+"""`hrc report`: tables and figures for a skill, a recording, or a run directory.
+
+The input decides what is reported; each kind has its module in hrc_cli/report/ with
+``report(path, *, ui, out_dir, options) -> dict``:
+
+- ``SKILL.json``            → hrc_cli.report.skill   (generalisation tables like the paper's Tables 1–3)
+- ``REC.mcap``              → hrc_cli.report.recording (streams, rates, inferred intention timeline)
+- ``runs/NAME/`` directory  → hrc_cli.report.<mode> where mode is ``summary.json["mode"]``
+"""
 
 from __future__ import annotations
 
+import importlib
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
 import typer
+
+from hrc_cli.commands.common import JsonOpt, ProfileOpt
+from hrc_cli.errors import InputError
+from hrc_cli.ui import Ui
+
+
+def _module_for(path: Path) -> str:
+    if path.is_dir():
+        summary = path / "summary.json"
+        if not summary.exists():
+            raise InputError(f"{path} is not a run directory (no summary.json)")
+        try:
+            mode = json.loads(summary.read_text())["mode"]
+        except (json.JSONDecodeError, KeyError, TypeError):
+            raise InputError(f"{summary}: malformed summary (needs a 'mode' field)") from None
+        return str(mode)
+    if path.suffix == ".json":
+        return "skill"
+    if path.suffix == ".mcap":
+        return "recording"
+    raise InputError(f"cannot report on {path}: expected a skill .json, a recording .mcap or a run directory")
+
+
+def report(
+    target: Annotated[Path, typer.Argument(help="Skill file (.json), recording (.mcap) or run directory.")],
+    cases: Annotated[Path | None, typer.Option(help="Generalisation cases CSV (for a skill), as in `hrc generalize --cases`.")] = None,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Folder for figures (PNG) [default: beside the input].")] = None,
+    profile: ProfileOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Tables and figures for a skill, a recording or a collaboration run.
+
+    Examples: hrc report skill.json --cases profiles/paper-tables.csv -o figs;
+    hrc report runs/rod;  hrc report recordings/curtain-wall-teach.mcap
+    """
+    if not target.exists():
+        raise InputError(f"not found: {target}")
+    name = _module_for(target)
+    try:
+        module = importlib.import_module(f"hrc_cli.report.{name}")
+    except ModuleNotFoundError:
+        raise InputError(f"no report for runs of mode {name!r}") from None
+    ui = Ui(json_mode=json_out)
+    options: dict[str, Any] = {"cases": cases, "profile": profile}
+    result = module.report(target, ui=ui, out_dir=out, options=options)
+    ui.result(result)
 
 
 def register(app: typer.Typer) -> None:
-    """Register nothing yet."""
+    app.command("report")(report)
