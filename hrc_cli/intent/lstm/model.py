@@ -1,0 +1,113 @@
+"""OptiNet (seed 002, Sec. III-B, Fig. 3): fully connected → dropout → LSTM → fully connected → softmax.
+
+Input: a sequence of hand positions y(t) ∈ R^D (D = 3 for the slots, 2 for LASA), normalised
+with the training set's mean and standard deviation (stored in the model). Output: after *every*
+input sample the scores u ∈ R^m and, through the softmax of Eq. (3), the probabilities p of the
+m task versions (slots).
+
+Choices the paper leaves open (Fig. 3 gives only the layer types): a ReLU after the input layer
+(a linear layer straight into the LSTM would be redundant with the LSTM's own input weights),
+64 input features, one LSTM layer of 128 units, dropout 0.2. All are stored in the model file.
+
+This module imports torch at load time: import it only inside functions (see ``require_torch``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from hrc_cli.errors import InputError
+
+FORMAT = "hrc-optinet"
+VERSION = 1
+
+
+@dataclass(frozen=True)
+class OptiNetConfig:
+    """Layer sizes of OptiNet and the input/output sizes it was built for."""
+
+    n_inputs: int = 3
+    n_classes: int = 4
+    fc: int = 64
+    hidden: int = 128
+    layers: int = 1
+    dropout: float = 0.2
+
+
+class OptiNet(nn.Module):
+    """Fig. 3 OptiNet: ``forward(x (B, T, D)) -> u (B, T, m)``; ``probabilities`` applies Eq. (3)."""
+
+    def __init__(self, cfg: OptiNetConfig, mean: np.ndarray | None = None, std: np.ndarray | None = None) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.fc_in = nn.Linear(cfg.n_inputs, cfg.fc)
+        self.drop = nn.Dropout(cfg.dropout)
+        self.lstm = nn.LSTM(cfg.fc, cfg.hidden, num_layers=cfg.layers, batch_first=True)
+        self.fc_out = nn.Linear(cfg.hidden, cfg.n_classes)
+        mean = np.zeros(cfg.n_inputs) if mean is None else np.asarray(mean, dtype=np.float32)
+        std = np.ones(cfg.n_inputs) if std is None else np.asarray(std, dtype=np.float32)
+        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
+        self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32))
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """Normalised input → fully connected + ReLU → dropout (the LSTM's input)."""
+        return self.drop(torch.relu(self.fc_in((x - self.mean) / self.std)))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out, _ = self.lstm(self.features(x))
+        return self.fc_out(out)
+
+    def probabilities(self, x: torch.Tensor) -> torch.Tensor:
+        """Softmax over the scores after every sample, Eq. (3)."""
+        return torch.softmax(self.forward(x), dim=-1)
+
+
+def save_model(path: Path, model: OptiNet, extra: dict[str, Any]) -> Path:
+    """Write a versioned model file: config, weights, normalisation and ``extra`` (labels, stride …)."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create {path.parent}: {exc.strerror}") from None
+    payload = {"format": FORMAT, "version": VERSION, "config": asdict(model.cfg),
+               "state_dict": model.state_dict(), "extra": extra}
+    torch.save(payload, path)
+    return path
+
+
+def load_model(path: Path) -> tuple[OptiNet, dict[str, Any]]:
+    """Read a model file written by :func:`save_model`; one clear line for anything else."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"model not found: {path}")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise InputError(f"{path}: not an hrc OptiNet model file ({type(exc).__name__})") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise InputError(f"{path}: not an hrc OptiNet model file (format field missing)")
+    if payload.get("version") != VERSION:
+        raise InputError(f"{path}: model file version {payload.get('version')!r} is not supported (expected {VERSION})")
+    try:
+        cfg = OptiNetConfig(**payload["config"])
+        model = OptiNet(cfg)
+        model.load_state_dict(payload["state_dict"])
+    except (KeyError, TypeError, RuntimeError) as exc:
+        raise InputError(f"{path}: damaged model file ({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
+    model.eval()
+    return model, dict(payload.get("extra", {}))
+
+
+def check_compatible(model: OptiNet, n_classes: int, n_inputs: int, what: str) -> None:
+    """A model trained for another slot count or input size is one InputError line."""
+    cfg = model.cfg
+    if cfg.n_classes != n_classes:
+        raise InputError(f"model was trained for {cfg.n_classes} slots but {what} has {n_classes}")
+    if cfg.n_inputs != n_inputs:
+        raise InputError(f"model takes {cfg.n_inputs}-D positions but {what} has {n_inputs}-D samples")
