@@ -1,0 +1,389 @@
+"""The simulated operator: a person holding the handle, as a bounded spring-damper towards their plan.
+
+``SimArm`` calls :meth:`OperatorModel.wrench` every physics substep with the handle's pose and twist
+(base frame) and applies the returned force (N) and torque (N·m) at the handle. The operator is
+
+    F = K (h + tremor - p) + D (h_dot + tremor_dot - v),   |F| <= max_force
+    T = K_r rotvec(q_h q^-1) + D_r (w_h - w),              |T| <= max_torque
+
+with ``h(tau)``, ``q_h(tau)`` the intended hand pose of their :class:`~hrc_cli.drivers.sim.plan.Plan`
+on their *own clock* ``tau``. Tremor: three sinusoids per axis in the physiological 8-12 Hz band with
+random phases, ``tremor_amp`` m RMS per axis (sub-millimetre).
+
+**Who leads.** The clock runs in time (rate 1) while the robot keeps up, so in teach mode (compliant
+robot) the person follows their plan in time and drags the robot along. It is coupled to the
+robot's progress ``s_r`` along the person's path (the robot's position projected onto it):
+
+    d tau / dt = clip(1 + gamma * deadzone(s_r - s(tau), delta) / max(|s_dot(tau)|, v_min), 0, rate_max)
+
+When the robot leads (servo mode) at a speed other than the preferred one, the intended point first
+leads or lags by up to ``delta`` (``lead_tolerance``), then the person adapts their pace; in steady
+state the tangential force is ~ ``K delta + (K / gamma) (v_preferred - v_robot)``: pushing when the
+robot is slow, holding back when it is fast, and a "stop" in the plan pulls back on a robot that keeps
+going until the person gives in. The intended point therefore never runs away from the robot.
+Choice: no reaction delay (muscle stiffness acts at once; the pace adaptation has time constant
+``1 / gamma``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from hrc_cli.drivers.sim.plan import STOP, Plan
+from hrc_cli.drivers.sim.scenarios import episode_rng, make_plan, scenario_kind
+from hrc_cli.io.profiles import Profile
+
+
+@runtime_checkable
+class OperatorModel(Protocol):
+    """What ``SimArm`` calls: ``reset`` per repetition, ``wrench`` every substep, ``ground_truth`` per sample."""
+
+    def reset(self, episode: int) -> None: ...
+
+    def wrench(
+        self, t: float, pos: np.ndarray, quat: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Force (N) and torque (N·m) the person applies at the handle, base frame."""
+        ...
+
+    def ground_truth(self, t: float) -> dict[str, np.ndarray | float]:
+        """Intended pose/velocity, intention code, progress and the last applied wrench."""
+        ...
+
+
+class OperatorParams:
+    """``[operator]`` table (SI units); every key optional and validated."""
+
+    def __init__(self, profile: Profile) -> None:
+        s = profile.section("operator")
+        self.stiffness = s.float("stiffness", 500.0, min=1.0, max=1e5)  # N/m
+        self.damping = s.float("damping", 40.0, min=0.0, max=1e4)  # N·s/m
+        self.rot_stiffness = s.float("rot_stiffness", 8.0, min=0.0, max=1e4)  # N·m/rad
+        self.rot_damping = s.float("rot_damping", 0.6, min=0.0, max=1e3)  # N·m·s/rad
+        self.max_force = s.float("max_force", 40.0, min=0.1, max=500.0)  # N
+        self.max_torque = s.float("max_torque", 6.0, min=0.01, max=100.0)  # N·m
+        self.tremor_amp = s.float("tremor_amp", 0.0003, min=0.0, max=0.005)  # m RMS per axis
+        band = s.vector("tremor_band", 2) if s.has("tremor_band") else np.array([8.0, 12.0])
+        if not 0.0 < band[0] <= band[1]:
+            raise s.error("tremor_band", "expected [low, high] Hz with 0 < low <= high")
+        self.tremor_band = (float(band[0]), float(band[1]))
+        self.adapt_rate = s.float("adapt_rate", 2.0, min=0.0, max=100.0)  # 1/s, gamma
+        self.lead_tolerance = s.float("lead_tolerance", 0.01, min=0.0, max=0.5)  # m, delta
+        self.min_speed = s.float("min_speed", 0.05, min=1e-3, max=5.0)  # m/s, v_min
+        self.max_rate = s.float("max_rate", 3.0, min=1.0, max=20.0)
+        self.follow_stiffness = s.float("follow_stiffness", 100.0, min=0.0, max=1e4)  # N/m, light touch
+        self.follow_time = s.float("follow_time", 0.15, min=1e-3, max=10.0)  # s
+        self.follow_max_force = s.float("follow_max_force", 5.0, min=0.0, max=100.0)  # N
+
+
+class _Tremor:
+    """Three sinusoids per axis, frequencies uniform in the band, ``amp`` m RMS per axis."""
+
+    def __init__(self, amp: float, band: tuple[float, float], rng: np.random.Generator) -> None:
+        a = amp * math.sqrt(2.0 / 3.0)
+        freqs = rng.uniform(band[0], band[1], size=(3, 3))
+        phases = rng.uniform(0.0, 2.0 * math.pi, size=(3, 3))
+        self.terms = [[(a, 2.0 * math.pi * float(f), float(p)) for f, p in zip(fr, ph, strict=True)] for fr, ph in zip(freqs, phases, strict=True)]
+
+    def at(self, t: float) -> tuple[list[float], list[float]]:
+        pos = [0.0, 0.0, 0.0]
+        vel = [0.0, 0.0, 0.0]
+        for k, terms in enumerate(self.terms):
+            for a, w, p in terms:
+                arg = w * t + p
+                pos[k] += a * math.sin(arg)
+                vel[k] += a * w * math.cos(arg)
+        return pos, vel
+
+
+def _clamp_norm(x: float, y: float, z: float, limit: float) -> tuple[float, float, float]:
+    n = math.sqrt(x * x + y * y + z * z)
+    if n > limit:
+        f = limit / n
+        return x * f, y * f, z * f
+    return x, y, z
+
+
+def _rot_error(q_to: list[float], q: list[float]) -> tuple[float, float, float]:
+    """Rotation vector of ``q_to * conj(q)`` (rad, base frame), scalar math."""
+    ax, ay, az, aw = q_to
+    bx, by, bz, bw = -q[0], -q[1], -q[2], q[3]
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    w = aw * bw - ax * bx - ay * by - az * bz
+    if w < 0.0:
+        x, y, z, w = -x, -y, -z, -w
+    n = math.sqrt(x * x + y * y + z * z)
+    if n < 1e-12:
+        return 2.0 * x, 2.0 * y, 2.0 * z
+    f = 2.0 * math.atan2(n, w) / n
+    return x * f, y * f, z * f
+
+
+class PlannedOperator:
+    """A person following a :class:`Plan` (rebuilt per repetition from the scenario and the seed)."""
+
+    def __init__(self, profile: Profile, params: OperatorParams, *, seed: int = 0, task: str | None = None) -> None:
+        self.profile = profile
+        self.p = params
+        self.seed = int(seed)
+        self.task = task
+        self.episode = -1
+        self.plan: Plan | None = None
+        self.reset(0)
+
+    # --- OperatorModel -----------------------------------------------------------------------------
+
+    def reset(self, episode: int) -> None:
+        plan = make_plan(self.profile, seed=self.seed, episode=episode, task=self.task)
+        if plan is None:
+            raise ValueError("PlannedOperator needs a scenario with a plan")
+        self.episode = int(episode)
+        self.plan = plan
+        rng = episode_rng(self.seed, episode + 1_000_003)
+        self._tremor = _Tremor(self.p.tremor_amp, self.p.tremor_band, rng)
+        self._tab = {
+            "s": plan.s.tolist(),
+            "p": plan.pos.tolist(),
+            "v": plan.vel.tolist(),
+            "q": plan.quat.tolist(),
+            "w": plan.ang_vel.tolist(),
+            "c": plan.intention.tolist(),
+        }
+        self._sdot = np.gradient(plan.s, plan.dt).tolist()
+        self._path = plan.path_pos.tolist()
+        self._n = plan.s.size
+        self._tau = 0.0
+        self._rate = 1.0
+        self._t_last: float | None = None
+        self._j = 0  # index of the robot's projection on the path
+        self._force = (0.0, 0.0, 0.0)
+        self._torque = (0.0, 0.0, 0.0)
+        self._progress_robot = 0.0
+
+    def wrench(
+        self, t: float, pos: np.ndarray, quat: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        p = self.p
+        px, py, pz = pos.tolist() if isinstance(pos, np.ndarray) else pos
+        t = float(t)
+        if self._t_last is None:
+            self._t_last = t
+        dt = t - self._t_last
+        if dt > 0.0:
+            self._advance_clock(dt, px, py, pz)
+            self._t_last = t
+        i, w = self._index()
+        hp, hv = self._lerp3("p", i, w), self._lerp3("v", i, w)
+        qh, wh = self._quat(i, w), self._lerp3("w", i, w)
+        rate = self._rate
+        tp, tv = self._tremor.at(t)
+        vx, vy, vz = lin_vel.tolist() if isinstance(lin_vel, np.ndarray) else lin_vel
+        k, d = p.stiffness, p.damping
+        fx = k * (hp[0] + tp[0] - px) + d * (hv[0] * rate + tv[0] - vx)
+        fy = k * (hp[1] + tp[1] - py) + d * (hv[1] * rate + tv[1] - vy)
+        fz = k * (hp[2] + tp[2] - pz) + d * (hv[2] * rate + tv[2] - vz)
+        fx, fy, fz = _clamp_norm(fx, fy, fz, p.max_force)
+        q = quat.tolist() if isinstance(quat, np.ndarray) else list(quat)
+        ex, ey, ez = _rot_error(qh, q)
+        wx, wy, wz = ang_vel.tolist() if isinstance(ang_vel, np.ndarray) else ang_vel
+        kr, dr = p.rot_stiffness, p.rot_damping
+        tx = kr * ex + dr * (wh[0] * rate - wx)
+        ty = kr * ey + dr * (wh[1] * rate - wy)
+        tz = kr * ez + dr * (wh[2] * rate - wz)
+        tx, ty, tz = _clamp_norm(tx, ty, tz, p.max_torque)
+        self._force = (fx, fy, fz)
+        self._torque = (tx, ty, tz)
+        return np.array(self._force), np.array(self._torque)
+
+    def ground_truth(self, t: float) -> dict[str, np.ndarray | float]:
+        """At the operator's current clock: intended pose (no tremor), velocity, intention, progress, wrench."""
+        i, w = self._index()
+        plan = self.plan
+        assert plan is not None
+        s_h = self._lerp1("s", i, w)
+        return {
+            "pos": np.array(self._lerp3("p", i, w)),
+            "quat": np.array(self._quat(i, w)),
+            "lin_vel": np.array(self._lerp3("v", i, w)) * self._rate,
+            "ang_vel": np.array(self._lerp3("w", i, w)) * self._rate,
+            "intention": float(self._tab["c"][min(i + (1 if w > 0.5 else 0), self._n - 1)]),
+            "progress": s_h / max(plan.length, 1e-12),
+            "robot_progress": self._progress_robot / max(plan.length, 1e-12),
+            "clock": self._tau,
+            "rate": self._rate,
+            "done": float(self._tau >= plan.duration),
+            "force": np.array(self._force),
+            "torque": np.array(self._torque),
+        }
+
+    # --- extras ------------------------------------------------------------------------------------
+
+    def initial_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the hand (and so the handle) starts: the plan's first pose (m, xyzw)."""
+        assert self.plan is not None
+        return self.plan.start_pose
+
+    @property
+    def duration(self) -> float:
+        """Length of the plan on the operator's clock (s)."""
+        assert self.plan is not None
+        return self.plan.duration
+
+    @property
+    def done(self) -> bool:
+        assert self.plan is not None
+        return self._tau >= self.plan.duration
+
+    # --- internals ---------------------------------------------------------------------------------
+
+    def _index(self) -> tuple[int, float]:
+        assert self.plan is not None
+        f = self._tau / self.plan.dt
+        i = int(f)
+        if i >= self._n - 1:
+            return self._n - 2, 1.0
+        return i, f - i
+
+    def _lerp1(self, key: str, i: int, w: float) -> float:
+        tab = self._tab[key]
+        return tab[i] + w * (tab[i + 1] - tab[i])
+
+    def _lerp3(self, key: str, i: int, w: float) -> list[float]:
+        a, b = self._tab[key][i], self._tab[key][i + 1]
+        return [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
+
+    def _quat(self, i: int, w: float) -> list[float]:
+        a, b = self._tab["q"][i], self._tab["q"][i + 1]
+        q = [a[k] + w * (b[k] - a[k]) for k in range(4)]
+        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        return [x / n for x in q]
+
+    def _project(self, px: float, py: float, pz: float) -> float:
+        """Robot progress along the path (m): local search from the last index, then onto the segment."""
+        path = self._path
+        m = len(path)
+        j = self._j
+
+        def d2(k: int) -> float:
+            a = path[k]
+            return (a[0] - px) ** 2 + (a[1] - py) ** 2 + (a[2] - pz) ** 2
+
+        best = d2(j)
+        while j + 1 < m:
+            nxt = d2(j + 1)
+            if nxt > best:
+                break
+            j, best = j + 1, nxt
+        while j > 0:
+            prv = d2(j - 1)
+            if prv >= best:
+                break
+            j, best = j - 1, prv
+        self._j = j
+        a = path[j]
+        b = path[j + 1] if j + 1 < m else path[j]
+        c = path[j - 1] if j > 0 else path[j]
+        tx, ty, tz = b[0] - c[0], b[1] - c[1], b[2] - c[2]
+        tn = math.sqrt(tx * tx + ty * ty + tz * tz)
+        assert self.plan is not None
+        ds = self.plan.ds
+        if tn < 1e-12:
+            return j * ds
+        along = ((px - a[0]) * tx + (py - a[1]) * ty + (pz - a[2]) * tz) / tn
+        along = max(-ds, min(ds, along))
+        return min(max(j * ds + along, 0.0), self.plan.length)
+
+    def _advance_clock(self, dt: float, px: float, py: float, pz: float) -> None:
+        p = self.p
+        s_r = self._project(px, py, pz)
+        self._progress_robot = s_r
+        i, w = self._index()
+        err = s_r - self._lerp1("s", i, w)
+        delta = p.lead_tolerance
+        if err > delta:
+            err -= delta
+        elif err < -delta:
+            err += delta
+        else:
+            err = 0.0
+        sd = self._sdot[i] + w * (self._sdot[i + 1] - self._sdot[i])
+        rate = 1.0 + p.adapt_rate * err / max(abs(sd), p.min_speed)
+        self._rate = min(max(rate, 0.0), p.max_rate)
+        self._tau += self._rate * dt
+
+
+class FollowingOperator:
+    """A light touch: the hand rests on the handle and follows it with a lag (robot leads, no plan).
+
+    h_dot = (p - h) / follow_time;  F = K_f (h + tremor - p) + D (h_dot + tremor_dot - v), |F| <= follow_max_force.
+    """
+
+    def __init__(self, params: OperatorParams, *, seed: int = 0) -> None:
+        self.p = params
+        self.seed = int(seed)
+        self.reset(0)
+
+    def reset(self, episode: int) -> None:
+        self.episode = int(episode)
+        self._tremor = _Tremor(self.p.tremor_amp, self.p.tremor_band, episode_rng(self.seed, episode + 1_000_003))
+        self._h: list[float] | None = None
+        self._hv = [0.0, 0.0, 0.0]
+        self._q: list[float] = [0.0, 0.0, 0.0, 1.0]
+        self._t_last: float | None = None
+        self._force = (0.0, 0.0, 0.0)
+
+    def wrench(
+        self, t: float, pos: np.ndarray, quat: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        p = self.p
+        px, py, pz = (float(v) for v in pos)
+        self._q = [float(v) for v in quat]
+        if self._h is None or self._t_last is None:
+            self._h = [px, py, pz]
+            self._t_last = float(t)
+        dt = float(t) - self._t_last
+        if dt > 0.0:
+            a = min(dt / p.follow_time, 1.0)
+            h = self._h
+            new = [h[0] + a * (px - h[0]), h[1] + a * (py - h[1]), h[2] + a * (pz - h[2])]
+            self._hv = [(new[k] - h[k]) / dt for k in range(3)]
+            self._h = new
+            self._t_last = float(t)
+        tp, tv = self._tremor.at(float(t))
+        v = [float(x) for x in lin_vel]
+        k, d, h = p.follow_stiffness, p.damping * 0.25, self._h
+        f = [k * (h[i] + tp[i] - (px, py, pz)[i]) + d * (self._hv[i] + tv[i] - v[i]) for i in range(3)]
+        self._force = _clamp_norm(f[0], f[1], f[2], p.follow_max_force)
+        return np.array(self._force), np.zeros(3)
+
+    def ground_truth(self, t: float) -> dict[str, np.ndarray | float]:
+        h = self._h or [0.0, 0.0, 0.0]
+        return {
+            "pos": np.array(h),
+            "quat": np.array(self._q),
+            "lin_vel": np.array(self._hv),
+            "ang_vel": np.zeros(3),
+            "intention": float(STOP if math.sqrt(sum(v * v for v in self._hv)) < 1e-3 else 0),
+            "progress": float("nan"),
+            "done": 0.0,
+            "force": np.array(self._force),
+            "torque": np.zeros(3),
+        }
+
+    def initial_pose(self) -> None:
+        """No plan, no preferred start: the arm keeps its own."""
+        return None
+
+
+def operator_from_profile(profile: Profile, *, seed: int = 0, task: str | None = None) -> OperatorModel:
+    """The operator of the profile's scenario (``task`` overrides ``[scenario] kind``, e.g. ``"follow"``)."""
+    params = OperatorParams(profile)
+    kind = scenario_kind(profile, task)
+    if kind == "follow":
+        return FollowingOperator(params, seed=seed)
+    return PlannedOperator(profile, params, seed=seed, task=task)

@@ -1,0 +1,195 @@
+"""Scenarios: what the simulated operator wants to do, read from the profile's ``[scenario]`` table.
+
+A scenario kind is a builder registered by name; ``[scenario] kind = "..."`` (or the ``task``
+argument) picks it. A builder gets the profile, the repetition index and a seeded random generator
+and returns a :class:`~hrc_cli.drivers.sim.plan.Plan`, or ``None`` for an operator without a plan
+(the light-touch ``follow`` kind used while the robot replays a skill). Other modules add kinds with::
+
+    from hrc_cli.drivers.sim.scenarios import register_scenario
+
+    @register_scenario("rod-cycles")
+    def _rod_cycles(profile, episode, rng):
+        ...
+        return build_plan(waypoints, segments, quats=..., lateral_coeffs=...)
+
+and import their module in :data:`PLUGINS` (or before the operator is built).
+
+Built-in kinds:
+
+- ``path``: waypoints (m), orientations (xyzw or rotation vectors, rad), duration, optional speed
+  plan ``[[intention, duration_s, relative_speed], ...]``, lateral variability and duration spread.
+- ``slots``: a robot teach demonstration from ``[task] robot_home`` to one of ``[task] slots``
+  (``[scenario] slot = 1..4``), lifted over the table by ``[scenario] lift``.
+- ``follow``: no plan; the operator's hand lightly follows the handle (passive, replay).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+
+import numpy as np
+
+from hrc_cli.drivers.sim.plan import INTENTIONS, Plan, SpeedSegment, build_plan, default_segments
+from hrc_cli.errors import ProfileError
+from hrc_cli.io.profiles import Profile, Section
+from hrc_cli.motion import quaternion as qt
+
+ScenarioBuilder = Callable[[Profile, int, np.random.Generator], Plan | None]
+
+SCENARIOS: dict[str, ScenarioBuilder] = {}
+
+#: Modules that register further kinds when imported (added by the collaboration helpers).
+PLUGINS: list[str] = []
+
+DEFAULT_KIND = "path"
+
+
+def register_scenario(kind: str) -> Callable[[ScenarioBuilder], ScenarioBuilder]:
+    """Decorator: register ``builder(profile, episode, rng) -> Plan | None`` under ``kind``."""
+
+    def deco(builder: ScenarioBuilder) -> ScenarioBuilder:
+        SCENARIOS[kind] = builder
+        return builder
+
+    return deco
+
+
+def _load_plugins() -> None:
+    for name in PLUGINS:
+        importlib.import_module(name)
+
+
+def scenario_kind(profile: Profile, task: str | None = None) -> str:
+    """The scenario kind: ``task`` when given, else ``[scenario] kind`` (default ``path``)."""
+    _load_plugins()
+    kind = task if task is not None else profile.section("scenario").str("kind", DEFAULT_KIND)
+    if kind not in SCENARIOS:
+        where = "task" if task is not None else f"{profile.path}: [scenario].kind"
+        raise ProfileError(f"{where}: unknown scenario kind {kind!r}", hint=f"known: {', '.join(sorted(SCENARIOS))}")
+    return kind
+
+
+def episode_rng(seed: int, episode: int) -> np.random.Generator:
+    """The random generator of one repetition: reproducible from (seed, episode)."""
+    return np.random.default_rng([int(seed) & 0xFFFFFFFF, int(episode) & 0xFFFFFFFF, 0x5EED])
+
+
+def make_plan(profile: Profile, *, seed: int = 0, episode: int = 0, task: str | None = None) -> Plan | None:
+    """Build the operator's plan for one repetition of the profile's scenario."""
+    kind = scenario_kind(profile, task)
+    return SCENARIOS[kind](profile, episode, episode_rng(seed, episode))
+
+
+# --- helpers shared by builders ---------------------------------------------------------------------
+
+
+def read_quats(sec: Section, key: str, count: int, default: np.ndarray) -> np.ndarray:
+    """Orientations at ``count`` waypoints: a list of xyzw quaternions or rotation vectors (rad)."""
+    if not sec.has(key):
+        return np.tile(default, (count, 1))
+    rows = sec.list(key)
+    if len(rows) != count:
+        raise sec.error(key, f"expected {count} orientations (one per waypoint), got {len(rows)}")
+    out = []
+    for row in rows:
+        arr = np.asarray(row, dtype=float) if isinstance(row, list) else np.array([])
+        if arr.size == 4 and np.linalg.norm(arr) > 1e-9:
+            out.append(arr / np.linalg.norm(arr))
+        elif arr.size == 3:
+            out.append(qt.from_rotvec(arr))
+        else:
+            raise sec.error(key, f"each orientation is [x, y, z, w] or a rotation vector [rx, ry, rz], got {row!r}")
+    return np.array(out)
+
+
+def read_points(sec: Section, key: str) -> np.ndarray:
+    rows = sec.list(key)
+    try:
+        pts = np.asarray(rows, dtype=float)
+    except (TypeError, ValueError):
+        raise sec.error(key, "expected a list of [x, y, z] points (m)") from None
+    if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2 or not np.all(np.isfinite(pts)):
+        raise sec.error(key, "expected at least two finite [x, y, z] points (m)")
+    if np.any(np.linalg.norm(np.diff(pts, axis=0), axis=1) < 1e-6):
+        raise sec.error(key, "consecutive points must differ")
+    return pts
+
+
+def read_segments(sec: Section, duration: float, rest: float) -> list[SpeedSegment]:
+    """``speed_plan = [["accelerate", 1.0, 1.0], ["constant", 2.0], ["decelerate", 1.0, 0.0], ["stop", 0.5]]``."""
+    if not sec.has("speed_plan"):
+        return default_segments(duration, rest)
+    segs: list[SpeedSegment] = []
+    for i, row in enumerate(sec.list("speed_plan")):
+        if not (isinstance(row, list) and 2 <= len(row) <= 3 and isinstance(row[0], str)):
+            raise sec.error("speed_plan", f"entry {i + 1}: expected [intention, duration_s, relative_speed], got {row!r}")
+        if row[0] not in INTENTIONS:
+            raise sec.error("speed_plan", f"entry {i + 1}: intention must be one of {', '.join(INTENTIONS)}")
+        try:
+            vals = [float(v) for v in row[1:]]
+        except (TypeError, ValueError):
+            raise sec.error("speed_plan", f"entry {i + 1}: duration and speed must be numbers") from None
+        segs.append(SpeedSegment(row[0], vals[0], vals[1] if len(vals) > 1 else 0.0))
+    return segs
+
+
+def variability(sec: Section, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    """This repetition's lateral offset coefficients (3, 2) (m) and duration scale."""
+    lat = sec.float("lateral_std", 0.004, min=0.0, max=0.1)
+    spread = sec.float("duration_std", 0.05, min=0.0, max=0.5)
+    coeffs = rng.normal(0.0, 1.0, size=(3, 2)) * (lat / np.arange(1, 4))[:, None]
+    scale = float(np.clip(1.0 + spread * rng.normal(), 0.6, 1.6))
+    return coeffs, scale
+
+
+def plan_from_section(
+    sec: Section, waypoints: np.ndarray, quats: np.ndarray, rng: np.random.Generator, name: str, meta: dict
+) -> Plan:
+    """Waypoints + orientations + this section's speed plan and variability → Plan (errors name the key)."""
+    duration = sec.float("duration", 4.0, min=0.2, max=600.0)
+    rest = sec.float("rest", 0.3, min=0.0, max=60.0)
+    segments = read_segments(sec, duration, rest)
+    coeffs, scale = variability(sec, rng)
+    try:
+        return build_plan(waypoints, segments, quats=quats, lateral_coeffs=coeffs, time_scale=scale, name=name, meta=meta)
+    except ValueError as exc:
+        raise ProfileError(f"{sec.profile.path}: [{sec.name}]: {exc}") from None
+
+
+# --- built-in kinds ------------------------------------------------------------------------------------
+
+TOOL_DOWN = np.array([1.0, 0.0, 0.0, 0.0])  # xyzw: tool z axis pointing down (rotation pi about x)
+
+
+@register_scenario("path")
+def _path(profile: Profile, episode: int, rng: np.random.Generator) -> Plan:
+    """Waypoints (``[scenario] waypoints``) with orientations (``orientations``), speed plan, variability."""
+    sec = profile.section("scenario")
+    wp = read_points(sec, "waypoints")
+    quats = read_quats(sec, "orientations", wp.shape[0], TOOL_DOWN)
+    return plan_from_section(sec, wp, quats, rng, "path", {"kind": "path", "episode": episode})
+
+
+@register_scenario("slots")
+def _slots(profile: Profile, episode: int, rng: np.random.Generator) -> Plan:
+    """Robot teach demo (seed 002 Sec. IV-C: kinesthetic guiding to each slot): home → above slot → slot."""
+    sec = profile.section("scenario")
+    task = profile.section("task")
+    slots = read_points(task, "slots")
+    k = sec.int("slot", 1, min=1, max=slots.shape[0])
+    home = task.vector("robot_home", 3)
+    lift = sec.float("lift", 0.08, min=0.0, max=1.0)
+    approach = sec.float("approach", 0.04, min=0.005, max=0.5)
+    goal = slots[k - 1]
+    mid = 0.5 * (home + goal)
+    mid[2] = max(home[2], goal[2]) + lift
+    wp = np.array([home, mid, goal + np.array([0.0, 0.0, approach]), goal])
+    quats = read_quats(sec, "orientations", wp.shape[0], TOOL_DOWN)
+    return plan_from_section(sec, wp, quats, rng, f"slot-{k}", {"kind": "slots", "slot": k, "episode": episode})
+
+
+@register_scenario("follow")
+def _follow(profile: Profile, episode: int, rng: np.random.Generator) -> None:
+    """No plan: the hand rests lightly on the handle and follows it (see ``FollowingOperator``)."""
+    return None
