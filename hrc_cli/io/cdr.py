@@ -1,0 +1,225 @@
+"""ROS 2 CDR encoding of the four recording message types, and their ``ros2msg`` schema texts.
+
+Supported types (ROS 2 names): ``geometry_msgs/msg/PoseStamped``, ``geometry_msgs/msg/TwistStamped``,
+``geometry_msgs/msg/WrenchStamped`` and the project's ``hrc_msgs/msg/Scalars``
+(``std_msgs/Header header``, ``string[] names``, ``float64[] values``).
+
+Wire format (OMG CDR v1 as ROS 2 / Fast-CDR writes it): a 4-byte encapsulation header
+``00 01 00 00`` (little-endian CDR), then the fields; every primitive is aligned to its own size
+(float64 to 8) *relative to the byte after the encapsulation header*; a string is a uint32 length
+that counts the terminating NUL, then the bytes and the NUL; a sequence is a uint32 count, then the
+elements.
+
+Every message of these types is "stamp + constant bytes + k float64": for a given topic the frame id
+(and for Scalars the names) never change, so the bytes between the stamp and the first float64 are a
+constant ``blob``. ``Layout`` holds that blob; the writer packs a message with one ``struct`` call and
+the reader decodes a whole topic with numpy once it has checked that every message has the same blob.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+ENCAP_LE = b"\x00\x01\x00\x00"
+SEP = "=" * 80
+
+_TIME = "int32 sec\nuint32 nanosec\n"
+_HEADER = "builtin_interfaces/Time stamp\nstring frame_id\n"
+_VECTOR3 = "float64 x\nfloat64 y\nfloat64 z\n"
+
+
+def _concat(top: str, deps: Sequence[tuple[str, str]]) -> str:
+    """The concatenated message definition as `ros2 bag` / mcap-ros2-support write it."""
+    parts = [top]
+    for name, text in deps:
+        parts.append(f"{SEP}\nMSG: {name}\n{text}")
+    return "\n".join(parts)
+
+
+_HDR_DEPS = [("std_msgs/Header", _HEADER), ("builtin_interfaces/Time", _TIME)]
+
+POSE = "geometry_msgs/msg/PoseStamped"
+TWIST = "geometry_msgs/msg/TwistStamped"
+WRENCH = "geometry_msgs/msg/WrenchStamped"
+SCALARS = "hrc_msgs/msg/Scalars"
+
+SCHEMA_TEXT: dict[str, str] = {
+    POSE: _concat(
+        "std_msgs/Header header\ngeometry_msgs/Pose pose\n",
+        [
+            *_HDR_DEPS,
+            ("geometry_msgs/Pose", "Point position\nQuaternion orientation\n"),
+            ("geometry_msgs/Point", _VECTOR3),
+            ("geometry_msgs/Quaternion", "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"),
+        ],
+    ),
+    TWIST: _concat(
+        "std_msgs/Header header\ngeometry_msgs/Twist twist\n",
+        [
+            *_HDR_DEPS,
+            ("geometry_msgs/Twist", "Vector3  linear\nVector3  angular\n"),
+            ("geometry_msgs/Vector3", _VECTOR3),
+        ],
+    ),
+    WRENCH: _concat(
+        "std_msgs/Header header\ngeometry_msgs/Wrench wrench\n",
+        [
+            *_HDR_DEPS,
+            ("geometry_msgs/Wrench", "Vector3  force\nVector3  torque\n"),
+            ("geometry_msgs/Vector3", _VECTOR3),
+        ],
+    ),
+    SCALARS: _concat(
+        "# Named float64 values at one instant (hrc: phase, speed factor, stiffness, intention, ...).\n"
+        "# names are fixed per topic; values[i] belongs to names[i].\n"
+        "std_msgs/Header header\nstring[] names\nfloat64[] values\n",
+        _HDR_DEPS,
+    ),
+}
+
+#: kind of each schema, and the (field name, width) of its float64 groups in wire order
+KIND: dict[str, str] = {POSE: "pose", TWIST: "twist", WRENCH: "wrench", SCALARS: "scalars"}
+FIELDS: dict[str, tuple[tuple[str, int], ...]] = {
+    "pose": (("pos", 3), ("quat", 4)),
+    "twist": (("lin", 3), ("ang", 3)),
+    "wrench": (("force", 3), ("torque", 3)),
+}
+#: the reader also accepts ROS 1 style names of the same types (``geometry_msgs/PoseStamped``)
+ALIASES: dict[str, str] = {name.replace("/msg/", "/"): name for name in SCHEMA_TEXT}
+
+
+def canonical(schema_name: str) -> str | None:
+    """The ROS 2 name of a supported schema, or None."""
+    if schema_name in SCHEMA_TEXT:
+        return schema_name
+    return ALIASES.get(schema_name)
+
+
+def _align(off: int, n: int) -> int:
+    return (off + n - 1) // n * n
+
+
+def _string(buf: bytearray, value: str) -> None:
+    raw = value.encode() + b"\x00"
+    buf += b"\x00" * (_align(len(buf), 4) - len(buf))
+    buf += struct.pack("<I", len(raw)) + raw
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Fixed wire layout of one topic: ``encap | sec i32 | nanosec u32 | blob | k x float64``.
+
+    ``blob`` covers payload offsets 8 .. ``doubles_at`` (frame id, Scalars names and value count,
+    alignment padding). ``size`` is the full message size including the encapsulation header.
+    """
+
+    schema: str
+    frame_id: str
+    names: tuple[str, ...]
+    blob: bytes
+    k: int
+
+    @property
+    def doubles_at(self) -> int:
+        """Payload offset (after the 4-byte encapsulation header) of the first float64."""
+        return 8 + len(self.blob)
+
+    @property
+    def size(self) -> int:
+        return 4 + self.doubles_at + 8 * self.k
+
+    @property
+    def struct_format(self) -> str:
+        """``struct`` format of the whole message (without a byte-order prefix)."""
+        return f"4siI{len(self.blob)}s{self.k}d"
+
+
+def layout(schema: str, frame_id: str = "base", names: Sequence[str] = ()) -> Layout:
+    """The fixed layout of ``schema`` for a frame id (and Scalars names)."""
+    kind = KIND[schema]
+    buf = bytearray(8)  # stamp placeholder: payload offsets 0..7
+    _string(buf, frame_id)
+    if kind == "scalars":
+        buf += b"\x00" * (_align(len(buf), 4) - len(buf))
+        buf += struct.pack("<I", len(names))
+        for name in names:
+            _string(buf, name)
+        buf += b"\x00" * (_align(len(buf), 4) - len(buf))
+        buf += struct.pack("<I", len(names))
+        k = len(names)
+    else:
+        k = sum(w for _, w in FIELDS[kind])
+    if k:
+        buf += b"\x00" * (_align(len(buf), 8) - len(buf))
+    return Layout(schema=schema, frame_id=frame_id, names=tuple(names), blob=bytes(buf[8:]), k=k)
+
+
+def encode(lay: Layout, sec: int, nanosec: int, values: Sequence[float]) -> bytes:
+    """One CDR message of layout ``lay`` (the writer inlines this into its record struct)."""
+    return struct.pack("<" + lay.struct_format, ENCAP_LE, sec, nanosec, lay.blob, *values)
+
+
+@dataclass(frozen=True)
+class Decoded:
+    """One decoded message: stamp, frame id, names (Scalars), float64 values, and its layout."""
+
+    sec: int
+    nanosec: int
+    frame_id: str
+    names: tuple[str, ...]
+    values: tuple[float, ...]
+    doubles_at: int  # payload offset of the first float64 (meaningful for little-endian only)
+    little_endian: bool
+
+
+class CdrError(ValueError):
+    """A message that does not decode as its schema says."""
+
+
+def decode(schema: str, data: bytes) -> Decoded:
+    """Decode one message of a supported schema (either CDR byte order), field by field."""
+    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+        raise CdrError("not plain CDR (bad encapsulation header)")
+    le = data[1] == 1
+    e = "<" if le else ">"
+    body = memoryview(data)[4:]
+    off = 0
+
+    def take(fmt: str, size: int) -> tuple:
+        nonlocal off
+        off = _align(off, size)
+        if off + struct.calcsize(e + fmt) > len(body):
+            raise CdrError("message too short")
+        out = struct.unpack_from(e + fmt, body, off)
+        off += struct.calcsize(e + fmt)
+        return out
+
+    def string() -> str:
+        nonlocal off
+        (n,) = take("I", 4)
+        if n == 0 or off + n > len(body):
+            raise CdrError("bad string length")
+        raw = bytes(body[off : off + n - 1])
+        off += n
+        return raw.decode(errors="replace")
+
+    sec, nanosec = take("iI", 4)
+    frame_id = string()
+    kind = KIND[schema]
+    names: tuple[str, ...] = ()
+    if kind == "scalars":
+        (n,) = take("I", 4)
+        if n > len(body):
+            raise CdrError("bad sequence length")
+        names = tuple(string() for _ in range(n))
+        (k,) = take("I", 4)
+        if 8 * k > len(body):
+            raise CdrError("bad sequence length")
+    else:
+        k = sum(w for _, w in FIELDS[kind])
+    off = _align(off, 8)
+    doubles_at = off
+    values = take(f"{k}d", 8) if k else ()
+    return Decoded(sec, nanosec, frame_id, names, tuple(values), doubles_at, le)

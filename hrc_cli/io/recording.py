@@ -1,0 +1,457 @@
+"""MCAP recordings of pose, twist, wrench and named scalars: a crash-safe writer and a recovering reader.
+
+Messages are ROS 2 CDR (``geometry_msgs/msg/PoseStamped``, ``TwistStamped``, ``WrenchStamped`` and
+``hrc_msgs/msg/Scalars``, see ``cdr.py``) with ``ros2msg`` schemas, so Foxglove and
+``mcap-ros2-support`` open the files. One message per sample per topic; frame id ``base``.
+
+Time: ``t`` float seconds in memory; in the file ``log_time = publish_time = header.stamp =
+round(t * 1e9)`` ns (so ``t`` must be >= 0). The reader returns ``t = stamp_ns / 1e9``: exact to the
+nanosecond, and exact to the bit for any ``t`` that is a whole number of nanoseconds' nearest double.
+Float64 values round-trip exactly.
+
+Crash safety: the writer closes a zstd chunk, writes it with its message indexes and flushes it to the
+OS whenever the recorded time has advanced ``flush_period_s`` (default 0.05 s) past the chunk's first
+message, so a writer killed at any instant (SIGKILL, power to the process, not to the machine) loses
+at most ``flush_period_s`` of recorded time plus one sample. The reader keeps every complete chunk of
+an unfinished file and says in ``Recording.warnings`` how much it recovered.
+
+Determinism: the writer adds nothing time- or host-dependent (no wall clock; the MCAP header names
+``hrc-cli/<version>``); the same calls give the same bytes. Recording-level facts (profile, driver,
+seed, start wall time) go in through ``metadata`` as one MCAP Metadata record named ``hrc``.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrc_cli import __version__
+from hrc_cli.errors import InputError
+from hrc_cli.io import cdr
+from hrc_cli.io.mcapfile import MESSAGE_OVERHEAD, ChunkedWriter, NotMcap, scan
+from hrc_cli.motion.trajectory import Trajectory
+
+LIBRARY = f"hrc-cli/{__version__}"
+METADATA_NAME = "hrc"
+DEFAULT_FRAME = "base"
+_MAX_CHUNK_BYTES = 4 << 20  # also close a chunk this big, whatever the recorded time
+_NS = 1_000_000_000
+_ENCAP = cdr.ENCAP_LE
+
+
+class _Topic:
+    """Per-topic writer state: the packed record struct, its constant parts and the index list."""
+
+    __slots__ = ("blob", "head", "index", "kind", "lay", "names", "seq", "struct")
+
+    def __init__(self, state: Any, kind: str, lay: cdr.Layout) -> None:
+        self.kind = kind
+        self.lay = lay
+        self.names = lay.names
+        self.blob = lay.blob
+        self.index = state.index
+        self.seq = 0
+        size = lay.size
+        # opcode 5, record length, channel id are constant: one bytes prefix
+        self.head = struct.pack("<BQH", 5, size + MESSAGE_OVERHEAD - 9, state.id)
+        self.struct = struct.Struct(f"<11sIQQ{lay.struct_format}")
+
+
+class RecordingWriter:
+    """Write an MCAP recording; a context manager (closes on exit, also on an exception).
+
+    Example::
+
+        with RecordingWriter("teach.mcap", metadata={"profile": "default", "seed": "1"}) as rec:
+            rec.pose("/tcp/pose", t, pos, quat)          # quat (x, y, z, w)
+            rec.wrench("/tcp/wrench", t, force, torque)  # N, N·m
+
+    Not thread-safe: call it from one thread (the control loop).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        metadata: Mapping[str, str] | None = None,
+        flush_period_s: float = 0.05,
+        frame_id: str = DEFAULT_FRAME,
+    ) -> None:
+        if not flush_period_s > 0:
+            raise ValueError("flush_period_s must be > 0")
+        self.path = Path(path)
+        try:
+            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as exc:
+            raise InputError(f"cannot write recording {self.path}: {exc.strerror or exc}") from None
+        self._mcap = ChunkedWriter(self._file, library=LIBRARY)
+        if metadata:
+            self._mcap.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
+        self._flush_ns = round(flush_period_s * _NS)
+        self._frame = frame_id
+        self._topics: dict[str, _Topic] = {}
+        self._schema_ids: dict[str, int] = {}
+        self._chunk_t0: int | None = None
+        self._closed = False
+        self.messages = 0
+        trace = os.environ.get("HRC_RECORDING_TRACE")
+        if trace:
+            self._install_trace(trace)
+
+    # -- context manager --------------------------------------------------------------------------------
+    def __enter__(self) -> RecordingWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- public API ---------------------------------------------------------------------------------------
+    def pose(self, topic: str, t: float, pos: Sequence[float], quat: Sequence[float]) -> None:
+        """``geometry_msgs/msg/PoseStamped``: position (m) and unit quaternion ``(x, y, z, w)``."""
+        x, y, z = pos
+        qx, qy, qz, qw = quat
+        self._put(topic, "pose", t, (x, y, z, qx, qy, qz, qw))
+
+    def twist(self, topic: str, t: float, lin: Sequence[float], ang: Sequence[float]) -> None:
+        """``geometry_msgs/msg/TwistStamped``: linear (m/s) and angular (rad/s) velocity."""
+        a, b, c = lin
+        d, e, f = ang
+        self._put(topic, "twist", t, (a, b, c, d, e, f))
+
+    def wrench(self, topic: str, t: float, force: Sequence[float], torque: Sequence[float]) -> None:
+        """``geometry_msgs/msg/WrenchStamped``: force (N) and torque (N·m)."""
+        a, b, c = force
+        d, e, f = torque
+        self._put(topic, "wrench", t, (a, b, c, d, e, f))
+
+    def scalars(self, topic: str, t: float, values: Mapping[str, float]) -> None:
+        """``hrc_msgs/msg/Scalars``: named float64 values; the names are fixed at the topic's first call."""
+        tp = self._topics.get(topic)
+        if tp is None:
+            tp = self._register(topic, "scalars", tuple(str(k) for k in values))
+        if len(values) != len(tp.names):
+            raise ValueError(f"{topic}: expected the names {list(tp.names)}, got {list(values)}")
+        try:
+            vals = tuple(values[n] for n in tp.names)
+        except KeyError:
+            raise ValueError(f"{topic}: expected the names {list(tp.names)}, got {list(values)}") from None
+        self._put(topic, "scalars", t, vals)
+
+    def flush(self) -> None:
+        """Write the chunk in progress now (the writer also does this every ``flush_period_s``)."""
+        if not self._closed:
+            self._mcap.flush_chunk()
+            self._chunk_t0 = None
+
+    def close(self) -> None:
+        """Finish the file (summary, indexes, footer) so indexed readers open it; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._mcap.finish()
+        finally:
+            self._file.close()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    # -- internals --------------------------------------------------------------------------------------
+    def _put(self, topic: str, kind: str, t: float, vals: tuple) -> None:
+        tp = self._topics.get(topic)
+        if tp is None or tp.kind != kind:
+            tp = self._register(topic, kind, ())
+        ns = round(t * 1e9)
+        t0 = self._chunk_t0
+        if t0 is None:
+            self._chunk_t0 = ns
+        elif ns - t0 >= self._flush_ns or len(self._mcap.buf) > _MAX_CHUNK_BYTES:
+            self._mcap.flush_chunk()
+            self._chunk_t0 = ns
+        buf = self._mcap.buf
+        sec, nsec = divmod(ns, _NS)
+        try:
+            rec = tp.struct.pack(tp.head, tp.seq, ns, ns, _ENCAP, sec, nsec, tp.blob, *vals)
+        except struct.error as exc:
+            raise ValueError(f"{topic}: cannot record t={t!r} ({exc}); t must be >= 0 s") from None
+        tp.index.append(ns)
+        tp.index.append(len(buf))
+        buf += rec
+        tp.seq = (tp.seq + 1) & 0xFFFFFFFF
+        self.messages += 1
+
+    def _register(self, topic: str, kind: str, names: tuple[str, ...]) -> _Topic:
+        if self._closed:
+            raise ValueError(f"recording {self.path} is closed")
+        old = self._topics.get(topic)
+        if old is not None:
+            raise ValueError(f"{topic} already records {old.kind} messages, not {kind}")
+        schema = {"pose": cdr.POSE, "twist": cdr.TWIST, "wrench": cdr.WRENCH, "scalars": cdr.SCALARS}[kind]
+        sid = self._schema_ids.get(schema)
+        if sid is None:
+            sid = self._mcap.add_schema(schema, "ros2msg", cdr.SCHEMA_TEXT[schema].encode())
+            self._schema_ids[schema] = sid
+        state = self._mcap.add_channel(topic, "cdr", sid)
+        tp = _Topic(state, kind, cdr.layout(schema, self._frame, names))
+        self._topics[topic] = tp
+        return tp
+
+    def _install_trace(self, trace: str) -> None:
+        """Test hook (env ``HRC_RECORDING_TRACE=FILE``): append ``topic t_ns`` to FILE after every
+        message, flushed, so a test that kills the process knows what it had written. Costs nothing
+        when unset (the methods are only wrapped when it is set)."""
+        log = open(trace, "a", buffering=1)  # noqa: SIM115 - lives as long as the process
+        put = self._put
+
+        def traced(topic: str, kind: str, t: float, vals: tuple) -> None:
+            put(topic, kind, t, vals)
+            log.write(f"{topic} {round(t * 1e9)}\n")
+            log.flush()
+
+        self._put = traced  # type: ignore[method-assign]
+
+
+# ---------------------------------------------------------------------------------------------------------
+# reading
+
+
+@dataclass
+class Stream:
+    """One topic's samples as arrays, sorted by time ``t`` (N,) s.
+
+    Pose: ``pos`` (N, 3) m, ``quat`` (N, 4) ``(x, y, z, w)``; twist: ``lin`` (N, 3) m/s, ``ang`` (N, 3)
+    rad/s; wrench: ``force`` (N, 3) N, ``torque`` (N, 3) N·m; scalars: ``values`` (N, k) and ``names``.
+    """
+
+    topic: str
+    schema: str
+    t: np.ndarray
+    frame_id: str = ""
+    pos: np.ndarray | None = None
+    quat: np.ndarray | None = None
+    lin: np.ndarray | None = None
+    ang: np.ndarray | None = None
+    force: np.ndarray | None = None
+    torque: np.ndarray | None = None
+    values: np.ndarray | None = None
+    names: list[str] = field(default_factory=list)
+
+    @property
+    def kind(self) -> str:
+        """``pose``, ``twist``, ``wrench`` or ``scalars``."""
+        return cdr.KIND[self.schema]
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0]) if len(self) else 0.0
+
+    def column(self, name: str) -> np.ndarray:
+        """One named scalar (N,) of a Scalars stream."""
+        if self.values is None or name not in self.names:
+            raise KeyError(f"{self.topic} has no scalar {name!r} (has {self.names})")
+        return self.values[:, self.names.index(name)]
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The stream's data arrays by field name (``pos``/``quat``, ``lin``/``ang``, ... or ``values``)."""
+        if self.kind == "scalars":
+            return {"values": self.values} if self.values is not None else {}
+        return {name: getattr(self, name) for name, _ in cdr.FIELDS[self.kind]}
+
+
+@dataclass
+class Recording:
+    """A recording read back: metadata, one ``Stream`` per supported topic, and how it was read.
+
+    ``recovered`` is True when the file was not closed cleanly (killed writer, truncated copy) and only
+    its complete chunks were read; ``warnings`` then says how much was recovered.
+    """
+
+    path: Path
+    metadata: dict[str, str]
+    streams: dict[str, Stream]
+    recovered: bool = False
+    warnings: list[str] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)  # topic -> schema of unsupported topics
+
+    def topics(self) -> list[str]:
+        """Topic names in the order the writer registered them."""
+        return list(self.streams)
+
+    @property
+    def message_count(self) -> int:
+        return sum(len(s) for s in self.streams.values())
+
+    @property
+    def time_range(self) -> tuple[float, float]:
+        """(first, last) sample time over all streams, s; (0, 0) when empty."""
+        ts = [(float(s.t[0]), float(s.t[-1])) for s in self.streams.values() if len(s)]
+        if not ts:
+            return (0.0, 0.0)
+        return (min(a for a, _ in ts), max(b for _, b in ts))
+
+    @property
+    def duration(self) -> float:
+        lo, hi = self.time_range
+        return hi - lo
+
+    def stream(self, topic: str, kind: str | None = None) -> Stream:
+        """The stream of ``topic`` (of ``kind`` if given), or an InputError naming what the file has."""
+        s = self.streams.get(topic)
+        if s is None:
+            have = ", ".join(self.topics()) or "none"
+            raise InputError(f"{self.path}: no topic {topic} (topics: {have})")
+        if kind is not None and s.kind != kind:
+            raise InputError(f"{self.path}: topic {topic} holds {s.schema}, not a {kind}")
+        return s
+
+    def trajectory(self, topic: str = "/tcp/pose") -> Trajectory:
+        """The poses of ``topic`` as a time-sorted ``Trajectory`` (meta: source, topic, recovered)."""
+        s = self.stream(topic, "pose")
+        if len(s) == 0:
+            raise InputError(f"{self.path}: topic {topic} has no samples")
+        meta = {"source": str(self.path), "topic": topic, "frame_id": s.frame_id, "recovered": self.recovered}
+        return Trajectory(t=s.t.copy(), pos=s.pos.copy(), quat=s.quat.copy(), meta=meta)
+
+
+def read_recording(path: str | Path) -> Recording:
+    """Read a recording; a truncated or unfinished one up to its last complete chunk (with a warning).
+
+    A missing, empty or non-MCAP file raises ``InputError`` (one line). Topics of other schemas are
+    skipped and listed in ``Recording.skipped``.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"recording not found: {path}") from None
+    except IsADirectoryError:
+        raise InputError(f"{path} is a directory, not a recording") from None
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if not data:
+        raise InputError(f"{path} is empty, not an MCAP recording")
+    try:
+        sc = scan(data)
+    except NotMcap:
+        raise InputError(f"{path} is not an MCAP file (bad magic bytes)") from None
+    except (struct.error, ValueError, IndexError) as exc:
+        raise InputError(f"{path}: malformed MCAP file ({exc})") from None
+
+    rec = Recording(path=path, metadata=dict(sc.metadata), streams={}, recovered=not sc.intact)
+    u8 = np.frombuffer(sc.data, np.uint8)
+    for cid in sorted(sc.channels):
+        ch = sc.channels[cid]
+        schema = sc.schemas.get(ch.schema_id)
+        name = cdr.canonical(schema.name) if schema else None
+        if name is None or ch.message_encoding != "cdr":
+            rec.skipped[ch.topic] = schema.name if schema else "(no schema)"
+            continue
+        offs = sc.offsets.get(cid, np.zeros(0, np.int64))
+        try:
+            rec.streams[ch.topic] = _decode_stream(ch.topic, name, sc.data, u8, offs)
+        except cdr.CdrError as exc:
+            rec.warnings.append(f"topic {ch.topic}: messages do not decode as {name} ({exc}); skipped")
+    rec.warnings.extend(sc.notes)
+    if rec.skipped:
+        listed = ", ".join(f"{t} ({s})" for t, s in rec.skipped.items())
+        rec.warnings.append(f"topics of unsupported types skipped: {listed}")
+    if not sc.complete:
+        lo, hi = rec.time_range
+        dropped = sc.size - sc.end_of_data
+        rec.warnings.insert(
+            0,
+            f"{path.name} was not closed cleanly (writer killed or file truncated): recovered "
+            f"{rec.message_count} messages covering {hi - lo:.3f} s (t = {lo:.3f} … {hi:.3f} s) from "
+            f"{sc.chunks} complete chunks; the last {dropped} bytes (an unfinished chunk) were dropped",
+        )
+    elif not sc.intact:
+        rec.warnings.insert(0, f"{path.name}: all data read, but the summary/footer at the end is damaged")
+    return rec
+
+
+def _gather(u8: np.ndarray, offs: np.ndarray, start: int, width: int) -> np.ndarray:
+    """(N, width) bytes at ``offs + start``."""
+    return u8[offs[:, None] + np.arange(start, start + width)]
+
+
+def _decode_stream(topic: str, schema: str, data: bytes, u8: np.ndarray, offs: np.ndarray) -> Stream:
+    """All messages of one channel: bulk numpy decode when every message has the first one's layout,
+    else message by message."""
+    kind = cdr.KIND[schema]
+    n = offs.size
+    if n == 0:
+        k = sum(w for _, w in cdr.FIELDS.get(kind, ()))
+        return _make_stream(topic, schema, np.zeros(0), np.zeros((0, k)), "", [])
+    rec_len = _gather(u8, offs, 1, 8).copy().view("<u8").reshape(-1)
+    log_ns = _gather(u8, offs, 15, 8).copy().view("<u8").reshape(-1).astype(np.int64)
+    data_len = rec_len.astype(np.int64) - (MESSAGE_OVERHEAD - 9)
+    first = int(offs[0]) + MESSAGE_OVERHEAD
+    d0 = cdr.decode(schema, data[first : first + int(data_len[0])])
+    size = int(data_len[0])
+    if d0.little_endian and np.all(data_len == size):
+        block = _gather(u8, offs, MESSAGE_OVERHEAD, size)
+        lo, hi = 4 + 8, 4 + d0.doubles_at
+        if np.all(block[:, :4] == block[0, :4]) and np.all(block[:, lo:hi] == block[0, lo:hi]):
+            k = len(d0.values)
+            stamp = block[:, 4:12].copy()
+            sec = stamp[:, :4].copy().view("<i4").reshape(-1).astype(np.int64)
+            nsec = stamp[:, 4:].copy().view("<u4").reshape(-1).astype(np.int64)
+            vals = block[:, hi : hi + 8 * k].copy().view("<f8").reshape(n, k)
+            return _make_stream(
+                topic, schema, _times(sec * _NS + nsec, log_ns), vals, d0.frame_id, list(d0.names)
+            )
+    # message by message (varying frame ids or names, big-endian CDR, ...)
+    stamps = np.empty(n, np.int64)
+    rows: list[dict[str, float] | tuple[float, ...]] = []
+    names: list[str] = []
+    for i in range(n):
+        a = int(offs[i]) + MESSAGE_OVERHEAD
+        d = cdr.decode(schema, data[a : a + int(data_len[i])])
+        stamps[i] = d.sec * _NS + d.nanosec
+        if kind == "scalars":
+            for nm in d.names:
+                if nm not in names:
+                    names.append(nm)
+            rows.append(dict(zip(d.names, d.values, strict=False)))
+        else:
+            rows.append(d.values)
+    if kind == "scalars":
+        vals = np.array([[r.get(nm, np.nan) for nm in names] for r in rows], float).reshape(n, len(names))  # type: ignore[union-attr]
+    else:
+        vals = np.array(rows, float)
+    return _make_stream(topic, schema, _times(stamps, log_ns), vals, d0.frame_id, names)
+
+
+def _times(stamp_ns: np.ndarray, log_ns: np.ndarray) -> np.ndarray:
+    """Sample times in s from the header stamps; from log_time when a publisher left the stamps at 0."""
+    ns = log_ns if not np.any(stamp_ns) else stamp_ns
+    return ns / 1e9
+
+
+def _make_stream(
+    topic: str, schema: str, t: np.ndarray, vals: np.ndarray, frame: str, names: list[str]
+) -> Stream:
+    if t.size > 1 and np.any(np.diff(t) < 0):
+        order = np.argsort(t, kind="stable")
+        t, vals = t[order], vals[order]
+    s = Stream(topic=topic, schema=schema, t=t, frame_id=frame)
+    kind = cdr.KIND[schema]
+    if kind == "scalars":
+        s.values = np.ascontiguousarray(vals)
+        s.names = names
+        return s
+    col = 0
+    for name, width in cdr.FIELDS[kind]:
+        setattr(s, name, np.ascontiguousarray(vals[:, col : col + width]))
+        col += width
+    return s
