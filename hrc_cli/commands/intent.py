@@ -1,9 +1,166 @@
-"""Placeholder until the owning issue lands its command(s)."""
+"""`hrc intent record | train | eval`: data, training and evaluation of the LSTM goal classifier (seed 002)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
 import typer
 
+from hrc_cli.commands.common import DriverOpt, JsonOpt, ProfileOpt, SeedOpt, existing_file
+from hrc_cli.errors import InputError
+from hrc_cli.io.profiles import PROFILE_DIR, Profile, load_profile
+from hrc_cli.ui import Ui
 
-def register(app: typer.Typer) -> None:
-    """Register nothing yet."""
+app = typer.Typer(
+    name="intent",
+    help="Operator intention from hand motion: record labelled reaches, train and evaluate OptiNet (LSTM).",
+    no_args_is_help=True,
+)
+
+
+def _profile(name: str | None) -> Profile:
+    if name is None and (PROFILE_DIR / "slots.toml").exists():
+        return load_profile("slots")
+    return load_profile(name)
+
+
+@app.command("record")
+def record(
+    driver: DriverOpt = "sim",
+    task: Annotated[str, typer.Option(help="Task: slots (four slots on the table).")] = "slots",
+    n: Annotated[int, typer.Option("-n", min=1, help="Number of motions (episodes) to record.")] = 1200,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the episodes (one MCAP file each).")] = Path("recordings/slots"),
+    seed: SeedOpt = 0,
+    profile: ProfileOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Record labelled hand reaches (30 Hz positions in m on /worker/hand, slot label in metadata).
+
+    Example: hrc intent record --driver sim --task slots -n 1200 -o recordings/slots/ --seed 0
+    """
+    from hrc_cli.drivers.sim.worker import SimulatedWorker, WorkerParams, slots_from_profile
+    from hrc_cli.intent.lstm.data import from_motions, write_episodes
+
+    if driver != "sim":
+        raise InputError(
+            f"--driver {driver}: hand motions come from the simulated worker only",
+            hint="record real hands with a tracker and export MCAP with /worker/hand poses and metadata slot=K",
+        )
+    if task != "slots":
+        raise InputError(f"--task {task}: only 'slots' has hand-motion intentions")
+    ui = Ui(json_mode=json_out)
+    prof = _profile(profile)
+    slots = slots_from_profile(prof)
+    worker = SimulatedWorker(slots, WorkerParams.from_profile(prof), seed=seed)
+    motions = worker.dataset(n)
+    meta = {"n_slots": len(slots), "seed": seed, "profile": prof.name, "rate_hz": worker.params.rate_hz}
+    with ui.progress("recording motions", total=n) as advance:
+        paths = write_episodes(out, from_motions(motions), meta, progress=advance)
+    counts = np.bincount([m.slot for m in motions], minlength=len(slots) + 1)[1:]
+    lengths = np.array([len(m.t) for m in motions])
+    ui.table(f"{n} motions → {out}", ["slot", "motions", "mean duration (s)"],
+             [(k + 1, int(counts[k]), float(np.mean([m.duration for m in motions if m.slot == k + 1] or [0])))
+              for k in range(len(slots))])
+    ui.result({"out": out, "files": len(paths), "per_slot": counts, "samples_mean": float(lengths.mean()),
+               "n_slots": len(slots), "seed": seed})
+
+
+@app.command("train")
+def train_cmd(
+    data: Annotated[Path, typer.Argument(help="Dataset folder of MCAP episodes (from `hrc intent record`).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Model file to write (.pt).")] = Path("models/optinet.pt"),
+    holdout: Annotated[int, typer.Option(help="Motions held out for `hrc intent eval` (never trained on).")] = 100,
+    epochs: Annotated[int | None, typer.Option(help="Maximum epochs [default: profile [lstm] max_epochs].")] = None,
+    minutes: Annotated[float | None, typer.Option(help="Wall-clock limit of training in minutes [default: [lstm] max_minutes].")] = None,
+    threads: Annotated[int | None, typer.Option(help="CPU threads for torch (0 = torch default).")] = None,
+    seed: SeedOpt = 0,
+    profile: ProfileOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Train OptiNet (Eqs. 4-6, RMSprop 1e-4, batch 20, early stop after 40 epochs) and plot the validation curve.
+
+    Example: hrc intent train recordings/slots/ -o models/optinet.pt
+    """
+    from hrc_cli.intent.lstm import require_torch
+    from hrc_cli.intent.lstm.data import dataset_files, load_dataset
+    from hrc_cli.intent.lstm.train import TrainParams, model_extra, plot_history, train
+
+    require_torch()
+    from hrc_cli.intent.lstm.model import save_model
+
+    ui = Ui(json_mode=json_out)
+    prof = _profile(profile)
+    params = TrainParams.from_profile(prof, max_epochs=epochs, max_minutes=minutes, threads=threads, seed=seed)
+    files = dataset_files(data)
+    with ui.progress("reading episodes", total=len(files)) as advance:
+        ds = load_dataset(data, progress=advance)
+    train_ds, test_ds = ds.split(holdout, seed=seed) if holdout > 0 else (ds, None)
+    ui.info(f"{len(ds.episodes)} motions, {ds.n_classes} slots: {len(train_ds.episodes)} for training "
+            f"and validation, {holdout} held out")
+    with ui.progress("training (epochs)", total=params.max_epochs) as advance:
+        result = train(train_ds, params, progress=lambda row: advance())
+    extra = model_extra(ds, params, result)
+    extra["trained_on"] = [Path(e.source).name for e in train_ds.episodes]
+    extra["held_out"] = [Path(e.source).name for e in test_ds.episodes] if test_ds else []
+    save_model(out, result.model, extra)
+    fig = plot_history(result, out.with_suffix(".val.png"), title=f"OptiNet training on {data}")
+    ui.table(f"model → {out}", ["epochs", "best epoch", "best val. mean accuracy (%)", "time (s)", "stopped by"],
+             [(len(result.history), result.best_epoch, 100 * result.best_val_accuracy, result.seconds, result.stopped)])
+    ui.info(f"validation curve → {fig}")
+    ui.result({"model": out, "figure": fig, "epochs": len(result.history), "best_epoch": result.best_epoch,
+               "best_val_accuracy": result.best_val_accuracy, "seconds": result.seconds, "stopped": result.stopped,
+               "n_train": result.n_train, "n_val": result.n_val, "held_out": holdout, "n_slots": ds.n_classes})
+
+
+@app.command("eval")
+def eval_cmd(
+    model: Annotated[Path, typer.Argument(help="Model file (.pt) from `hrc intent train`.")],
+    data: Annotated[Path, typer.Argument(help="Dataset folder of MCAP episodes; motions the model trained on are skipped.")],
+    fig: Annotated[Path | None, typer.Option(help="Accuracy-vs-progress figure (PNG) [default: beside the model].")] = None,
+    stride: Annotated[int | None, typer.Option(min=1, help="Test subsampling: every k-th 30 Hz sample [default: the model's, 7].")] = None,
+    profile: ProfileOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Accuracy after 25/50/75/100 % of each motion, the four confusion matrices (Fig. 6) and Fig. 7.
+
+    Example: hrc intent eval models/optinet.pt recordings/slots/
+    """
+    from hrc_cli.intent.lstm import require_torch
+    from hrc_cli.intent.lstm.data import Dataset, load_dataset
+    from hrc_cli.intent.lstm.evaluate import SHARES_REPORTED, evaluate, plot_accuracy, plot_confusion
+
+    require_torch()
+    from hrc_cli.intent.lstm.model import check_compatible, load_model
+
+    ui = Ui(json_mode=json_out)
+    existing_file(model, "model")
+    net, extra = load_model(model)
+    ds = load_dataset(data)
+    check_compatible(net, ds.n_classes, ds.n_inputs, f"dataset {data}")
+    trained = set(extra.get("trained_on", []))
+    kept = [e for e in ds.episodes if Path(e.source).name not in trained]
+    skipped = len(ds.episodes) - len(kept)
+    if not kept:
+        raise InputError(f"{data}: every motion was used to train {model}; evaluate on other motions")
+    test = Dataset(kept, ds.n_classes, ds.meta)
+    k = stride or int(extra.get("test_stride", 7))
+    res = evaluate(net, test, test_stride=k)
+    ui.info(f"{len(kept)} motions evaluated ({skipped} skipped: used in training), every {k}th sample")
+    ui.table("accuracy vs share of motion observed", ["observed (%)", "accuracy (%)"],
+             [(s, 100 * res.at(s)) for s in SHARES_REPORTED])
+    m = ds.n_classes
+    for s in SHARES_REPORTED:
+        ui.table(f"confusion after {s} % (row: true slot, column: predicted, % of row)",
+                 ["true \\ pred", *[f"{b + 1} (%)" for b in range(m)]],
+                 [(a + 1, *[float(round(v, 1)) for v in res.confusion[s][a]]) for a in range(m)])
+    fig = fig or model.with_suffix(".accuracy.png")
+    plot_accuracy({"OptiNet": res}, fig)
+    conf_fig = plot_confusion(res, fig.with_name(fig.stem.replace(".accuracy", "") + ".confusion.png"))
+    ui.info(f"figures → {fig}, {conf_fig}")
+    ui.result({**res.as_dict(), "skipped_trained": skipped, "stride": k, "figure": fig, "confusion_figure": conf_fig})
+
+
+def register(root: typer.Typer) -> None:
+    root.add_typer(app, name="intent")

@@ -170,7 +170,10 @@ def read_episode(path: Path, n_classes: int | None = None) -> tuple[Episode, int
     meta = _flat_metadata(rec.metadata)
     label: Any = meta.get("slot")
     if label is None and LABEL_TOPIC in rec.streams:
-        values = np.asarray(rec.streams[LABEL_TOPIC].get("slot", []), dtype=float).reshape(-1)
+        try:
+            values = rec.streams[LABEL_TOPIC].column("slot")
+        except KeyError:
+            values = np.zeros(0)
         label = values[-1] if values.size else None
     if label is None or (isinstance(label, str) and not label.strip()):
         raise InputError(f"{where}: missing slot label (metadata 'slot' or topic {LABEL_TOPIC})")
