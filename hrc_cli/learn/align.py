@@ -1,0 +1,243 @@
+"""Alignment of a measured cycle to the reference path: which sample belongs to each phase.
+
+Seed 001 Section III, Eq. 22. Three methods, each returning a *fractional* measured index
+``kappa_j`` for every reference point ``j`` (so ``sample_at(x, kappa)`` interpolates):
+
+``projection``  the paper's method. Eq. 22 asks for the measured sample whose offset from the
+                reference point ``p_l(s_j)`` has no component along the path tangent ``t_p(s_j)``,
+                subject to ``k_j >= k_{j-1}`` ("the projected trajectory should never go back").
+                The literal rule "stop when the tangential distance stops decreasing" gets stuck
+                on noisy dense data (ANCHORS.md), so we use the *crossing test*: advance the
+                measured pointer while the next sample is still behind the normal plane of the
+                reference point (``g_j(k+1) < 0``, ``g_j(k) = (p_m,k - p_l(s_j)) . t_p(s_j)``) and
+                interpolate the crossing between the last sample behind and the first beyond.
+                Fig. 2b (the centre of curvature between the two paths): the next plane is already
+                crossed by the current sample, its projection would lie behind the previous one,
+                and we keep the previous projected point. O(N + M), monotone, and computable
+                online sample by sample (:class:`OnlineProjector`); the batch function runs the
+                same recursion and gives the same indices.
+                The orientation term of Eq. 22 enters through ``rot_weight`` (m/rad): the
+                signed distance becomes ``g + rot_weight * (r_m,k - r_l,j) . t_r,j`` with
+                rotation vectors in one common chart (a small-rotation approximation of
+                ``2 log(q_m * conj(q_l))``). Default 0: position only.
+``dtw``         dynamic time warping from ``dtaidistance`` (C library), each reference point
+                gets the mean of the measured indices the warping path matches it with.
+``phase``       plain same-phase pairing (the paper's "Euclidean average"): the sample at which
+                the commanded phase equalled the reference phase.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+METHODS = ("projection", "dtw", "phase")
+
+
+def path_tangents(pos: np.ndarray) -> np.ndarray:
+    """Unit tangents (N, D) of a sampled path by central differences (zero where it does not move)."""
+    pos = np.asarray(pos, dtype=float)
+    if pos.shape[0] < 2:
+        return np.zeros_like(pos)
+    d = np.gradient(pos, axis=0)
+    n = np.linalg.norm(d, axis=1, keepdims=True)
+    return np.where(n > 1e-15, d / np.maximum(n, 1e-300), 0.0)
+
+
+def augment(pos: np.ndarray, rotvec: np.ndarray | None, weight: float) -> np.ndarray:
+    """Stack positions (N, 3) with ``weight`` (m/rad) times rotation vectors (N, 3) for Eq. 22's
+    orientation term; returns the positions alone when ``weight`` is 0 or there is no orientation."""
+    pos = np.asarray(pos, dtype=float)
+    if weight <= 0.0 or rotvec is None:
+        return pos
+    return np.hstack([pos, weight * np.asarray(rotvec, dtype=float)])
+
+
+def project(ref_pos: np.ndarray, meas_pos: np.ndarray, ref_tan: np.ndarray | None = None) -> np.ndarray:
+    """Projection alignment with the crossing test (Eq. 22): fractional indices (M,), non-decreasing.
+
+    ``ref_pos`` (M, D) and ``meas_pos`` (N, D) are positions, or :func:`augment`-ed poses; the
+    tangents default to :func:`path_tangents` of the reference.
+    """
+    ref_pos = np.asarray(ref_pos, dtype=float)
+    meas_pos = np.asarray(meas_pos, dtype=float)
+    if meas_pos.shape[0] == 0 or ref_pos.shape[0] == 0:
+        raise ValueError("no samples to align")
+    if ref_pos.shape[1] != meas_pos.shape[1]:
+        raise ValueError("reference and measured samples must have the same dimension")
+    t_ref = path_tangents(ref_pos) if ref_tan is None else np.asarray(ref_tan, dtype=float)
+    offs = np.einsum("ij,ij->i", ref_pos, t_ref)
+    return _crossing_lists(meas_pos, t_ref, offs)
+
+
+def _crossing_lists(x_meas: np.ndarray, t_ref: np.ndarray, offs: np.ndarray) -> np.ndarray:
+    """The crossing recursion on Python floats; O(N + M) dot products."""
+    cols = [x_meas[:, d].tolist() for d in range(x_meas.shape[1])]
+    tans = t_ref.tolist()
+    of = offs.tolist()
+    n = len(cols[0])
+    out = np.empty(len(of))
+    k = 0
+    prev = 0.0
+    if len(cols) == 3:
+        mx, my, mz = cols
+        for j, (a, b, c) in enumerate(tans):
+            o = of[j]
+            gk = mx[k] * a + my[k] * b + mz[k] * c - o
+            g1 = None
+            while k + 1 < n:
+                g1 = mx[k + 1] * a + my[k + 1] * b + mz[k + 1] * c - o
+                if g1 >= 0.0:
+                    break
+                k += 1
+                gk = g1
+                g1 = None
+            kap = k + (-gk) / (g1 - gk) if (g1 is not None and gk < 0.0) else float(k)
+            if kap < prev:
+                kap = prev
+            out[j] = kap
+            prev = kap
+        return out
+    dims = range(len(cols))
+    for j, t in enumerate(tans):
+        o = of[j]
+        gk = sum(cols[d][k] * t[d] for d in dims) - o
+        g1 = None
+        while k + 1 < n:
+            g1 = sum(cols[d][k + 1] * t[d] for d in dims) - o
+            if g1 >= 0.0:
+                break
+            k += 1
+            gk = g1
+            g1 = None
+        kap = k + (-gk) / (g1 - gk) if (g1 is not None and gk < 0.0) else float(k)
+        kap = max(kap, prev)
+        out[j] = kap
+        prev = kap
+    return out
+
+
+class OnlineProjector:
+    """Eq. 22 computed during the cycle: feed measured samples one by one, read resolved phases.
+
+    ``update(x)`` costs O(1) amortised (a few microseconds in Python) and returns the reference
+    indices resolved by this sample as ``(j, kappa_j)`` pairs; ``finish()`` resolves the rest to the
+    last sample. The indices equal those of :func:`project` on the same data.
+    """
+
+    def __init__(self, ref_pos: np.ndarray, ref_tan: np.ndarray | None = None) -> None:
+        ref_pos = np.asarray(ref_pos, dtype=float)
+        tan = path_tangents(ref_pos) if ref_tan is None else np.asarray(ref_tan, dtype=float)
+        self._tan = tan.tolist()
+        self._off = np.einsum("ij,ij->i", ref_pos, tan).tolist()
+        self._m = len(self._off)
+        self.j = 0
+        self._n = 0
+        self._g_prev_x: list[float] | None = None
+        self._prev = 0.0
+        self.kappa = np.full(self._m, np.nan)
+
+    @property
+    def done(self) -> bool:
+        return self.j >= self._m
+
+    def update(self, x: np.ndarray | list[float]) -> list[tuple[int, float]]:
+        """Add one measured sample (position, or augmented position); resolve the planes it crosses."""
+        xs = [float(v) for v in x]
+        resolved: list[tuple[int, float]] = []
+        n = self._n
+        self._n += 1
+        if n == 0:
+            self._g_prev_x = xs
+            return resolved
+        prev_x = self._g_prev_x
+        assert prev_x is not None
+        k = n - 1  # the pointer: last sample known to be behind the current plane (or the start)
+        while self.j < self._m:
+            t = self._tan[self.j]
+            o = self._off[self.j]
+            g1 = sum(a * b for a, b in zip(xs, t, strict=False)) - o
+            if g1 < 0.0:
+                break  # still behind this plane: wait for more samples
+            gk = sum(a * b for a, b in zip(prev_x, t, strict=False)) - o
+            kap = k + (-gk) / (g1 - gk) if gk < 0.0 else float(k)
+            kap = max(kap, self._prev)
+            self.kappa[self.j] = kap
+            resolved.append((self.j, kap))
+            self._prev = kap
+            self.j += 1
+        self._g_prev_x = xs
+        return resolved
+
+    def finish(self) -> np.ndarray:
+        """Resolve every remaining reference point to the last sample; return all indices (M,)."""
+        last = float(max(self._n - 1, 0))
+        while self.j < self._m:
+            kap = max(last, self._prev)
+            self.kappa[self.j] = kap
+            self._prev = kap
+            self.j += 1
+        return self.kappa.copy()
+
+
+def dtw_align(ref_pos: np.ndarray, meas_pos: np.ndarray, window: int | None = None) -> np.ndarray:
+    """DTW alignment (dtaidistance, C): mean matched measured index per reference point (M,)."""
+    from dtaidistance import dtw_ndim
+
+    a = np.ascontiguousarray(ref_pos, dtype=np.float64)
+    b = np.ascontiguousarray(meas_pos, dtype=np.float64)
+    kwargs = {"use_c": True}
+    if window is not None:
+        kwargs["window"] = int(window)
+    path = np.asarray(dtw_ndim.warping_path(a, b, **kwargs), dtype=float)
+    ref_idx = path[:, 0].astype(int)
+    sums = np.bincount(ref_idx, weights=path[:, 1], minlength=a.shape[0])
+    counts = np.bincount(ref_idx, minlength=a.shape[0])
+    return sums / np.maximum(counts, 1)
+
+
+def phase_align(ref_phase: np.ndarray, meas_phase: np.ndarray) -> np.ndarray:
+    """Same-phase pairing: the first (interpolated) sample at which the measured phase reached s_j."""
+    ref_phase = np.asarray(ref_phase, dtype=float)
+    mp = np.minimum.accumulate(np.asarray(meas_phase, dtype=float))  # phase never increases
+    n = mp.size
+    # first index where mp <= s_j; mp is non-increasing, so search on -mp (non-decreasing)
+    k = np.searchsorted(-mp, -ref_phase, side="left")
+    k = np.clip(k, 0, n - 1)
+    km = np.maximum(k - 1, 0)
+    denom = mp[km] - mp[k]
+    frac = np.where(denom > 1e-15, (mp[km] - ref_phase) / np.where(denom > 1e-15, denom, 1.0), 1.0)
+    frac = np.clip(frac, 0.0, 1.0)
+    out = np.where(k > 0, km + frac, 0.0)
+    return np.maximum.accumulate(out)
+
+
+def align(
+    method: str,
+    ref_pos: np.ndarray,
+    meas_pos: np.ndarray,
+    *,
+    ref_phase: np.ndarray | None = None,
+    meas_phase: np.ndarray | None = None,
+    ref_tan: np.ndarray | None = None,
+    dtw_window: int | None = None,
+) -> np.ndarray:
+    """Fractional measured index (M,) for each reference point by ``method`` (see module doc)."""
+    if method == "projection":
+        return project(ref_pos, meas_pos, ref_tan)
+    if method == "dtw":
+        return dtw_align(ref_pos, meas_pos, dtw_window)
+    if method == "phase":
+        if ref_phase is None or meas_phase is None:
+            raise ValueError("phase alignment needs the reference and the measured phase")
+        return phase_align(ref_phase, meas_phase)
+    raise ValueError(f"unknown alignment method {method!r}; choose one of {', '.join(METHODS)}")
+
+
+def sample_at(values: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Rows of ``values`` (N, ...) linearly interpolated at fractional indices (M,)."""
+    values = np.asarray(values, dtype=float)
+    index = np.clip(np.asarray(index, dtype=float), 0.0, values.shape[0] - 1)
+    lo = np.floor(index).astype(int)
+    hi = np.minimum(lo + 1, values.shape[0] - 1)
+    f = (index - lo).reshape(-1, *([1] * (values.ndim - 1)))
+    return values[lo] * (1.0 - f) + values[hi] * f

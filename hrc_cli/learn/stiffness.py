@@ -1,0 +1,149 @@
+"""Stiffness learning from phase-wise variability (seed 001 Eqs. 13-21).
+
+* Eq. 13 / 21: covariance of the positional / orientational displacement,
+  ``Sigma_l+1 = (1 - zeta)(Sigma_l + zeta d d^T)``.
+* Eqs. 15-18: Frenet-Serret frame ``R = [t n b]`` (columns, base frame) of the learned path from
+  its velocity and acceleration. When ``|v|`` gets close to zero (the motion stops) the frame is
+  held; when ``|v x a|`` gets close to zero (straight motion) the binormal is held (re-orthogonalised
+  to the new tangent) until the path bends again. Before the first bend, the binormal is the
+  direction orthogonal to the tangent closest to ``up`` (world z, or x if the tangent is vertical).
+* Eq. 19: the covariance in the path frame. With ``R`` holding the axes as columns this is
+  ``R^T Sigma R`` (the paper writes ``R Sigma R^T`` with ``R`` as the base-to-path rotation).
+* Eq. 20: ``K' = diag(k_nu / (Sigma_nu + eps_nu), k_o / (Sigma'_yy + eps_o), k_o / (Sigma'_zz + eps_o))``
+  and ``K = R K' R^T``. We parametrise ``k = k_max * eps`` so ``k_max`` (N/m) is the paper's upper
+  bound ``k / eps`` directly, and clip below at ``k_min`` (the most compliant the robot gets).
+* Damping (the paper: "it is necessary to adjust also the controller damping"): per path axis
+  ``d_i = 2 xi sqrt(m k_i)``, ``D = R diag(d) R^T`` (critically damped for ``xi = 1``).
+* Rotational stiffness: Eq. 21's covariance in the Frenet-Serret frame of the angular motion
+  (tangent = normalised angular velocity), ``k_r,i = k_r,max eps_r / (Sigma'_q,ii + eps_r)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hrc_cli.io.profiles import Profile
+
+
+def covariance_update(sigma: np.ndarray, delta: np.ndarray, zeta: float) -> np.ndarray:
+    """Eqs. 13 and 21 on a phase grid: ``(1 - zeta) (Sigma + zeta d d^T)``; sigma (G,3,3), delta (G,3)."""
+    d = np.asarray(delta, dtype=float)
+    return (1.0 - zeta) * (np.asarray(sigma, dtype=float) + zeta * np.einsum("gi,gj->gij", d, d))
+
+
+def frenet_serret(
+    vel: np.ndarray, acc: np.ndarray, *, speed_eps: float = 1e-6, straight_eps: float = 1e-9, up: np.ndarray | None = None
+) -> np.ndarray:
+    """Eqs. 15-18 along a path: rotation matrices (G, 3, 3) with columns tangent, normal, binormal."""
+    vel = np.asarray(vel, dtype=float)
+    acc = np.asarray(acc, dtype=float)
+    up = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, dtype=float)
+    g = vel.shape[0]
+    out = np.empty((g, 3, 3))
+    t_prev: np.ndarray | None = None
+    b_prev: np.ndarray | None = None
+    for i in range(g):
+        v = vel[i]
+        sp = float(np.linalg.norm(v))
+        if sp < speed_eps:  # the motion stops: suspend the update of R (Eq. 16)
+            if t_prev is None:
+                out[i] = np.nan
+                continue
+            t = t_prev
+        else:
+            t = v / sp
+        c = np.cross(v, acc[i])
+        cn = float(np.linalg.norm(c))
+        if sp >= speed_eps and cn > straight_eps * max(sp, 1.0) ** 2:
+            b = c / cn  # Eq. 17
+        else:  # straight: hold the binormal (Eq. 17 suspended)
+            ref = b_prev if b_prev is not None else _orthogonal_hint(t, up)
+            b = ref - float(ref @ t) * t
+            bn = float(np.linalg.norm(b))
+            b = b / bn if bn > 1e-9 else _orthogonal_hint(t, up)
+        n = np.cross(b, t)  # Eq. 18
+        out[i] = np.column_stack([t, n, b])
+        t_prev, b_prev = t, b
+    # phases before the first motion take the first valid frame
+    bad = np.isnan(out[:, 0, 0])
+    if np.all(bad):
+        out[:] = np.eye(3)
+    elif np.any(bad):
+        first = int(np.flatnonzero(~bad)[0])
+        out[bad] = out[first]
+    return out
+
+
+def _orthogonal_hint(t: np.ndarray, up: np.ndarray) -> np.ndarray:
+    h = up if abs(float(up @ t)) < 0.99 else np.array([1.0, 0.0, 0.0])
+    b = h - float(h @ t) * t
+    return b / np.linalg.norm(b)
+
+
+def to_path_frame(sigma: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """Eq. 19: covariance in the path frame, ``R^T Sigma R`` for each phase (G,3,3)."""
+    return np.einsum("gji,gjk,gkl->gil", rot, sigma, rot)
+
+
+@dataclass(frozen=True)
+class StiffnessBounds:
+    """Gains of Eq. 20 as upper bounds (k / eps), floors, and the damping of the impedance."""
+
+    k_max: float = 3000.0          # N/m, lateral stiffness upper bound k_o / eps_o
+    k_min: float = 50.0            # N/m, lateral stiffness floor (most compliant)
+    var_floor: float = 2.5e-7      # m^2, eps_o
+    kt_max: float = 3000.0         # N/m, tangential stiffness upper bound k_nu / eps_nu
+    kt_min: float = 50.0           # N/m
+    nu_var_floor: float = 1e-3     # eps_nu (speed factor^2)
+    kr_max: float = 40.0           # N m/rad, rotational upper bound
+    kr_min: float = 2.0            # N m/rad
+    rot_var_floor: float = 1e-4    # rad^2
+    mass: float = 4.0              # kg, apparent mass of the impedance (damping and admittance)
+    inertia: float = 0.08          # kg m^2
+    damping_ratio: float = 1.0     # xi
+
+    @classmethod
+    def from_profile(cls, profile: Profile) -> StiffnessBounds:
+        """Read ``[stiffness]``; every bound must be positive and ``min <= max`` (else a ProfileError)."""
+        sec = profile.section("stiffness")
+        d = cls()
+        kw = {}
+        for key in ("k_max", "k_min", "var_floor", "kt_max", "kt_min", "nu_var_floor", "kr_max", "kr_min",
+                    "rot_var_floor", "mass", "inertia", "damping_ratio"):
+            kw[key] = sec.float(key, getattr(d, key), min=0.0)
+            if key not in ("k_min", "kt_min", "kr_min") and kw[key] <= 0.0:
+                raise sec.error(key, f"must be > 0, got {kw[key]}")
+        for lo, hi in (("k_min", "k_max"), ("kt_min", "kt_max"), ("kr_min", "kr_max")):
+            if kw[lo] > kw[hi]:
+                raise sec.error(lo, f"must be <= {hi} ({kw[hi]}), got {kw[lo]}")
+        return cls(**kw)
+
+
+def stiffness_path_frame(sigma_path: np.ndarray, sigma_nu: np.ndarray, bounds: StiffnessBounds) -> np.ndarray:
+    """Eq. 20's diagonal ``K'`` (G, 3): tangential from the speed variance, lateral from Sigma'_yy, Sigma'_zz."""
+    b = bounds
+    kt = b.kt_max * b.nu_var_floor / (np.maximum(np.asarray(sigma_nu, dtype=float), 0.0) + b.nu_var_floor)
+    syy = np.maximum(sigma_path[:, 1, 1], 0.0)
+    szz = np.maximum(sigma_path[:, 2, 2], 0.0)
+    kn = b.k_max * b.var_floor / (syy + b.var_floor)
+    kb = b.k_max * b.var_floor / (szz + b.var_floor)
+    return np.column_stack([np.clip(kt, b.kt_min, b.kt_max), np.clip(kn, b.k_min, b.k_max), np.clip(kb, b.k_min, b.k_max)])
+
+
+def rotational_stiffness_frame(sigma_q_path: np.ndarray, bounds: StiffnessBounds) -> np.ndarray:
+    """Rotational stiffness per axis of the angular Frenet-Serret frame (G, 3), from Eq. 21's covariance."""
+    b = bounds
+    diag = np.maximum(np.einsum("gii->gi", sigma_q_path), 0.0)
+    return np.clip(b.kr_max * b.rot_var_floor / (diag + b.rot_var_floor), b.kr_min, b.kr_max)
+
+
+def to_base(kdiag: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """Eq. 20's ``K = R K' R^T`` for each phase (G, 3, 3)."""
+    return np.einsum("gij,gj,gkj->gik", rot, kdiag, rot)
+
+
+def damping_diag(kdiag: np.ndarray, mass: float, ratio: float) -> np.ndarray:
+    """Damping per path axis ``2 xi sqrt(m k)`` (N s/m), matching the stiffness of Eq. 20."""
+    return 2.0 * ratio * np.sqrt(mass * np.maximum(kdiag, 0.0))
