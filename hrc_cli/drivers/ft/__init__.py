@@ -1,0 +1,51 @@
+"""Serial 6-axis F/T sensors: Robotiq FT 300 (Modbus RTU stream) and SRI M8128 (AT commands).
+
+``open_sensor("robotiq:/dev/ttyUSB0", profile)`` builds (does not start) a :class:`FtReader`. The port
+is any pyserial URL (``/dev/ttyUSB0``, a pty path, ``socket://host:port``, ``loop://``); a bare port
+takes its kind from the profile's ``[ft_device].kind``. Settings live in ``[ft_device]`` (distinct from
+the model's ``[ft]`` noise keys).
+"""
+
+from __future__ import annotations
+
+from hrc_cli.drivers.ft.protocols import RobotiqProtocol, SriProtocol
+from hrc_cli.drivers.ft.reader import FtReader, ReaderConfig
+from hrc_cli.errors import InputError
+from hrc_cli.io.profiles import Profile
+
+KINDS = ("robotiq", "sri")
+
+__all__ = ["KINDS", "FtReader", "ReaderConfig", "open_sensor", "parse_spec"]
+
+
+def parse_spec(spec: str, default_kind: str = "robotiq") -> tuple[str, str]:
+    """``"KIND:PORT"`` → (kind, port); a bare port (no known kind prefix) gets ``default_kind``."""
+    spec = spec.strip()
+    kind, sep, port = spec.partition(":")
+    if sep and kind.lower() in KINDS:
+        kind, port = kind.lower(), port
+    else:
+        kind, port = default_kind, spec
+    if not port:
+        raise InputError(f"--ft {spec!r}: no port given", hint="e.g. robotiq:/dev/ttyUSB0 or sri:socket://10.0.0.2:4008")
+    if kind not in KINDS:
+        raise InputError(f"--ft {spec!r}: unknown sensor kind {kind!r}", hint=f"choose one of: {', '.join(KINDS)}")
+    return kind, port
+
+
+def open_sensor(spec: str, profile: Profile) -> FtReader:
+    """Build the reader for ``spec`` with the timeouts and rate of ``[ft_device]``."""
+    sec = profile.section("ft_device")
+    kind, port = parse_spec(spec, sec.str("kind", "robotiq", choices=KINDS))
+    config = ReaderConfig(
+        stale_after_s=sec.float("stale_after_s", 0.05, min=0.001),
+        first_sample_timeout_s=sec.float("first_sample_timeout_s", 1.0, min=0.01),
+    )
+    if kind == "robotiq":
+        protocol = RobotiqProtocol(stop_wait_s=sec.float("robotiq_stop_wait_s", 0.5, min=0.0, max=5.0))
+    else:
+        protocol = SriProtocol(
+            rate_hz=sec.float("rate_hz", 100.0, min=1.0, max=2000.0),
+            ack_timeout_s=sec.float("sri_ack_timeout_s", 0.5, min=0.01),
+        )
+    return FtReader(port, protocol, config)

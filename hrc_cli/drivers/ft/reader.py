@@ -1,0 +1,267 @@
+"""The F/T reader thread: owns the port, decodes, keeps the latest good sample and the health counters.
+
+One thread per sensor reads whatever bytes arrived, feeds the protocol's decoder and publishes the
+newest good frame with its host timestamp (``time.monotonic``) and the device's sequence number.
+Nothing is invented: :meth:`FtReader.latest` returns the last *good* frame with the time it arrived,
+so a stalled sensor shows as an ageing sample (``health.age(now)``), which the control loop's
+watchdog (and :meth:`FtReader.healthy`) turn into a stop.
+
+Lost frames: with a sequence number (SRI) a gap is ``seq - last - 1`` (mod 65536). Without one
+(Robotiq) the reader infers them per read: frames expected from the elapsed host time at the nominal
+rate minus frames received, counted only when two or more are missing, so scheduling jitter on a
+loaded host does not count as loss; silences longer than ``stale_after_s`` are stalls, not gaps.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any, Protocol
+
+import numpy as np
+
+from hrc_cli.drivers.base import SensorHealth, WrenchSample, WrenchSensor
+from hrc_cli.drivers.ft.framing import Frame, StreamDecoder
+from hrc_cli.errors import DeviceError
+
+SEQ_MOD = 65536
+
+
+class Port(Protocol):
+    """The part of ``serial.Serial`` the reader uses (``serial_for_url`` objects all have it)."""
+
+    in_waiting: int
+
+    def read(self, size: int = 1) -> bytes: ...
+    def write(self, data: bytes) -> int | None: ...
+    def reset_input_buffer(self) -> None: ...
+    def close(self) -> None: ...
+
+
+class FtProtocol(Protocol):
+    """What the reader needs from one sensor model (see protocols.py)."""
+
+    kind: str
+    baud: int
+    rate_hz: float
+    has_seq: bool
+
+    def decoder(self) -> StreamDecoder: ...
+    def start_stream(self, port: Port, url: str) -> dict[str, Any]: ...
+    def stop_stream(self, port: Port) -> None: ...
+
+
+@dataclass(frozen=True)
+class ReaderConfig:
+    """Timeouts of one reader (s): a silence longer than ``stale_after_s`` is a stall."""
+
+    stale_after_s: float = 0.05
+    first_sample_timeout_s: float = 1.0
+    read_timeout_s: float = 0.005
+
+
+class FtReader(WrenchSensor):
+    """A :class:`WrenchSensor` over any pyserial URL, for any :class:`FtProtocol`."""
+
+    def __init__(
+        self,
+        url: str,
+        protocol: FtProtocol,
+        config: ReaderConfig | None = None,
+        open_port: Callable[..., Port] | None = None,
+    ) -> None:
+        self.url = url
+        self.protocol = protocol
+        self.config = config or ReaderConfig()
+        self._open_port = open_port
+        self._port: Port | None = None
+        self._decoder = protocol.decoder()
+        self._lock = threading.Lock()
+        self._new = threading.Condition(self._lock)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._health = SensorHealth()
+        self._extra: dict[str, Any] = {"stalls": 0, "stalled": False, "out_of_order": 0}
+        self._raw: Frame | None = None
+        self._last: WrenchSample | None = None
+        self._bias = np.zeros(6)
+        self._last_seq: int | None = None
+        self._t_prev_frames: float | None = None
+        self._collect: list[np.ndarray] | None = None
+        self.info: dict[str, Any] = {}
+
+    # -- life cycle ----------------------------------------------------------------------------------
+    def start(self) -> None:
+        if self._thread is not None:
+            return
+        self._port = self._open()
+        try:
+            self.info = self.protocol.start_stream(self._port, self.url)
+        except Exception:
+            self._port.close()
+            raise
+        self._health.connected = True
+        self._thread = threading.Thread(target=self._run, name=f"ft-{self.protocol.kind}", daemon=True)
+        self._thread.start()
+        if not self.wait_for_samples(1, self.config.first_sample_timeout_s):
+            self.close()
+            raise DeviceError(
+                f"{self.protocol.kind} F/T sensor on {self.url}: no valid frame within "
+                f"{self.config.first_sample_timeout_s:g} s",
+                hint=f"check power, cable and that the port runs at {self.protocol.baud} baud",
+            )
+
+    def _open(self) -> Port:
+        try:
+            if self._open_port is not None:
+                return self._open_port(self.url, baudrate=self.protocol.baud, timeout=self.config.read_timeout_s)
+            import serial
+
+            return serial.serial_for_url(
+                self.url, baudrate=self.protocol.baud, timeout=self.config.read_timeout_s, write_timeout=1.0
+            )
+        except (OSError, ValueError) as exc:  # serial.SerialException is an OSError
+            raise DeviceError(
+                f"cannot open F/T port {self.url}: {exc}",
+                hint="check the device path (ls /dev/ttyUSB*), permissions (group dialout) or the socket address",
+            ) from None
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+            self._thread = None
+        if self._port is not None:
+            with contextlib.suppress(Exception):  # closing must not raise on a dead port
+                self.protocol.stop_stream(self._port)
+            with contextlib.suppress(Exception):
+                self._port.close()
+            self._port = None
+        with self._lock:
+            self._health.connected = False
+
+    # -- reading -------------------------------------------------------------------------------------
+    def _run(self) -> None:
+        port = self._port
+        assert port is not None
+        while not self._stop.is_set():
+            try:
+                waiting = port.in_waiting
+                data = port.read(max(1, min(waiting, 4096)))
+            except Exception as exc:  # a dead port ends the thread, recorded in health
+                with self._lock:
+                    self._health.error = f"read failed: {exc}"
+                    self._health.connected = False
+                    self._new.notify_all()
+                return
+            now = time.monotonic()
+            frames = self._decoder.feed(data) if data else []
+            with self._lock:
+                if frames:
+                    self._accept(frames, now)
+                self._sync_counters()
+                age = self._health.age(now)
+                stale = age > self.config.stale_after_s and np.isfinite(self._health.last_t)
+                if stale and not self._extra["stalled"]:
+                    self._extra["stalled"] = True
+                    self._extra["stalls"] += 1
+                if frames:
+                    self._new.notify_all()
+
+    def _accept(self, frames: list[Frame], now: float) -> None:
+        h = self._health
+        if self.protocol.has_seq:
+            for f in frames:
+                if self._last_seq is not None:
+                    gap = (f.seq - self._last_seq - 1) % SEQ_MOD
+                    if gap >= SEQ_MOD // 2:
+                        self._extra["out_of_order"] += 1
+                    else:
+                        h.gaps += gap
+                self._last_seq = f.seq
+        elif self._t_prev_frames is not None:
+            dt = now - self._t_prev_frames
+            if dt <= self.config.stale_after_s:
+                missing = round(dt * self.protocol.rate_hz) - len(frames)
+                if missing >= 2:
+                    h.gaps += missing
+        self._t_prev_frames = now
+        self._extra["stalled"] = False
+        h.samples += len(frames)
+        h.last_t = now
+        newest = frames[-1]
+        self._raw = newest
+        self._last = WrenchSample(t=now, wrench=newest.wrench - self._bias, seq=newest.seq)
+        if self._collect is not None:
+            self._collect.extend(f.wrench for f in frames)
+
+    def _sync_counters(self) -> None:
+        s = self._decoder.stats
+        h = self._health
+        h.bad_frames = s.bad_frames
+        h.rejected = s.rejected
+        h.resyncs = s.resyncs
+
+    # -- WrenchSensor ----------------------------------------------------------------------------------
+    def latest(self) -> WrenchSample | None:
+        with self._lock:
+            if self._raw is None or self._last is None:
+                return None
+            return WrenchSample(t=self._last.t, wrench=self._raw.wrench - self._bias, seq=self._raw.seq)
+
+    def wait_for_samples(self, n: int, timeout_s: float) -> bool:
+        """Block until ``n`` good samples in total arrived (True) or ``timeout_s`` passed (False)."""
+        deadline = time.monotonic() + timeout_s
+        with self._lock:
+            while self._health.samples < n:
+                left = deadline - time.monotonic()
+                if left <= 0 or self._health.error:
+                    return False
+                self._new.wait(left)
+            return True
+
+    def zero(self, duration_s: float = 0.2) -> np.ndarray:
+        """Average the raw readings over ``duration_s`` and subtract them from now on (bias)."""
+        with self._lock:
+            self._collect = []
+        time.sleep(duration_s)
+        with self._lock:
+            got, self._collect = self._collect or [], None
+        need = max(1, int(0.25 * duration_s * self.protocol.rate_hz))
+        if len(got) < need:
+            raise DeviceError(
+                f"{self.protocol.kind} F/T sensor on {self.url}: only {len(got)} samples in {duration_s:g} s while zeroing",
+                hint="the sensor stalls; check cable and power",
+            )
+        bias = np.mean(np.array(got), axis=0)
+        with self._lock:
+            self._bias = bias
+        return bias.copy()
+
+    @property
+    def bias(self) -> np.ndarray:
+        with self._lock:
+            return self._bias.copy()
+
+    @property
+    def health(self) -> SensorHealth:
+        with self._lock:
+            self._sync_counters()
+            extra = dict(self._extra) | self._decoder.stats.as_dict()
+            return replace(self._health, extra=extra)
+
+    def healthy(self, now: float | None = None) -> str | None:
+        """None while fresh, else one line: port error, or no good frame for longer than ``stale_after_s``."""
+        h = self.health
+        now = time.monotonic() if now is None else now
+        if h.error:
+            return f"F/T sensor {self.url}: {h.error}"
+        if not h.connected:
+            return f"F/T sensor {self.url}: not connected"
+        age = h.age(now)
+        if age > self.config.stale_after_s:
+            return f"F/T sensor {self.url}: no valid frame for {age * 1000:.0f} ms (stalled)"
+        return None

@@ -1,0 +1,196 @@
+"""Pseudo-terminal (or loopback TCP) emulators of the Robotiq FT 300 and the SRI M8128, paced at the real rate.
+
+An emulator thread owns the master side of ``os.openpty()``; the driver opens ``emu.port`` (the slave
+path) through pyserial exactly as it would open ``/dev/ttyUSB0``. Faults are scheduled per frame
+index: ``bad_checksum``, ``truncate`` (the frame loses its last bytes), ``drop`` (a frame never sent:
+a sequence gap), ``stall`` (silence for ``stall_s`` before the frame). ``mute=True`` never answers a
+command. ``sent`` lists what went on the wire: (index, seq, wrench, fault).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import select
+import socket
+import threading
+import time
+import tty
+from collections.abc import Callable
+
+import numpy as np
+
+from hrc_cli.drivers.ft import robotiq, sri
+
+
+def default_wrench(i: int) -> np.ndarray:
+    """A smooth, distinct wrench per frame (N, N·m), exactly representable at the Robotiq resolution."""
+    t = i * 0.01
+    return np.round(np.array([5 * np.sin(t), -3 + np.cos(t), -9.81, 0.1 * np.sin(t), 0.05, -0.2]), 2)
+
+
+class FtEmulator(threading.Thread):
+    def __init__(
+        self,
+        kind: str,
+        *,
+        rate_hz: float | None = None,
+        faults: dict[int, str] | None = None,
+        stall_s: float = 0.3,
+        mute: bool = False,
+        wrench: Callable[[int], np.ndarray] = default_wrench,
+        transport: str = "pty",
+        max_frames: int = 100_000,
+    ) -> None:
+        super().__init__(daemon=True, name=f"emu-{kind}")
+        assert kind in ("robotiq", "sri")
+        self.kind = kind
+        self.rate_hz = rate_hz or (robotiq.RATE_HZ if kind == "robotiq" else sri.RATE_HZ)
+        self.faults = faults or {}
+        self.stall_s = stall_s
+        self.mute = mute
+        self.wrench = wrench
+        self.max_frames = max_frames
+        self.sent: list[tuple[int, int, np.ndarray, str]] = []
+        self.commands: list[bytes] = []
+        self.streaming = False
+        self._halt = threading.Event()
+        self._rx = b""
+        self._sock: socket.socket | None = None
+        self._conn: socket.socket | None = None
+        if transport == "pty":
+            self._master, self._slave = os.openpty()
+            tty.setraw(self._slave)
+            os.set_blocking(self._master, False)
+            self.port = os.ttyname(self._slave)
+        else:
+            self._sock = socket.create_server(("127.0.0.1", 0))
+            self._sock.settimeout(2.0)
+            self.port = f"socket://127.0.0.1:{self._sock.getsockname()[1]}"
+            self._master = self._slave = -1
+
+    # -- transport -----------------------------------------------------------------------------------
+    def _write(self, data: bytes) -> None:
+        try:
+            if self._conn is not None:
+                self._conn.sendall(data)
+            elif self._master >= 0:
+                os.write(self._master, data)
+        except (BlockingIOError, OSError):
+            pass
+
+    def _read(self, timeout: float) -> bytes:
+        fd = self._conn.fileno() if self._conn is not None else self._master
+        if fd < 0:
+            time.sleep(timeout)
+            return b""
+        r, _, _ = select.select([fd], [], [], max(0.0, timeout))
+        if not r:
+            return b""
+        try:
+            return self._conn.recv(4096) if self._conn is not None else os.read(self._master, 4096)
+        except OSError:
+            return b""
+
+    # -- commands --------------------------------------------------------------------------------------
+    def _handle_rx(self, data: bytes) -> None:
+        self._rx += data
+        if self.kind == "robotiq":
+            if b"\xff" * 10 in self._rx:
+                self.streaming = False
+                self.commands.append(b"STOP")
+                self._rx = self._rx.replace(b"\xff", b"")
+            if robotiq.START_STREAM in self._rx:
+                self.commands.append(robotiq.START_STREAM)
+                self._rx = self._rx.split(robotiq.START_STREAM, 1)[1]
+                if not self.mute:
+                    self._write(robotiq.with_crc(robotiq.START_STREAM[:6]))  # FC16 echo reply
+                    self.streaming = True
+        else:
+            while b"\r\n" in self._rx:
+                line, self._rx = self._rx.split(b"\r\n", 1)
+                self.commands.append(line)
+                if self.mute:
+                    continue
+                if line == b"AT+GSD":
+                    self.streaming = True
+                elif line == b"AT+GSD=STOP":
+                    self.streaming = False
+                else:
+                    m = re.match(rb"AT\+([A-Z]+)=(.*)", line)
+                    if m:
+                        if m.group(1) == b"SMPF":
+                            self.rate_hz = float(m.group(2))
+                        self._write(b"ACK+" + m.group(1) + b"=" + m.group(2) + b"$OK\r\n")
+
+    def _frame(self, i: int) -> bytes:
+        w = self.wrench(i)
+        return robotiq.encode_frame(w) if self.kind == "robotiq" else sri.encode_frame(i, w)
+
+    def _faulty(self, frame: bytes, fault: str) -> bytes:
+        if fault == "bad_checksum":
+            b = bytearray(frame)
+            b[-1] ^= 0x5A
+            return bytes(b)
+        if fault == "truncate":
+            return frame[: len(frame) // 2]
+        return frame
+
+    # -- main loop -------------------------------------------------------------------------------------
+    def run(self) -> None:
+        if self._sock is not None:
+            try:
+                self._conn, _ = self._sock.accept()
+            except OSError:
+                return
+        i = 0
+        next_t = time.monotonic()
+        while not self._halt.is_set() and i < self.max_frames:
+            if not self.streaming:
+                self._handle_rx(self._read(0.01))
+                next_t = time.monotonic()
+                continue
+            self._handle_rx(self._read(max(0.0, next_t - time.monotonic())))
+            if time.monotonic() < next_t or not self.streaming:
+                continue
+            fault = self.faults.get(i, "")
+            if fault == "stall":
+                self.sent.append((i, i, self.wrench(i), "stall"))
+                end = time.monotonic() + self.stall_s
+                while time.monotonic() < end and not self._halt.is_set():
+                    self._handle_rx(self._read(end - time.monotonic()))
+                next_t = time.monotonic()
+                i += 1  # the stalled frame is lost too
+                continue
+            if fault != "drop":
+                self._write(self._faulty(self._frame(i), fault))
+            self.sent.append((i, i, self.wrench(i), fault))
+            i += 1
+            next_t += 1.0 / self.rate_hz
+            if next_t < time.monotonic() - 0.05:  # far behind (loaded host): do not burst
+                next_t = time.monotonic()
+
+    def good_sent(self) -> list[tuple[int, np.ndarray]]:
+        return [(i, w) for i, _, w, f in list(self.sent) if f == ""]
+
+    def stop(self) -> None:
+        self._halt.set()
+        self.join(timeout=2.0)
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        for s in (self._conn, self._sock):
+            if s is not None:
+                s.close()
+
+    def __enter__(self) -> FtEmulator:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+__all__ = ["FtEmulator", "default_wrench"]
