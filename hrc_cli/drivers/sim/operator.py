@@ -35,6 +35,7 @@ import numpy as np
 from hrc_cli.drivers.sim.plan import STOP, Plan
 from hrc_cli.drivers.sim.scenarios import episode_rng, make_plan, scenario_kind
 from hrc_cli.io.profiles import Profile
+from hrc_cli.motion import quaternion as qt
 
 
 @runtime_checkable
@@ -77,6 +78,8 @@ class OperatorParams:
         self.follow_stiffness = s.float("follow_stiffness", 100.0, min=0.0, max=1e4)  # N/m, light touch
         self.follow_time = s.float("follow_time", 0.15, min=1e-3, max=10.0)  # s
         self.follow_max_force = s.float("follow_max_force", 5.0, min=0.0, max=100.0)  # N
+        # absolute: the plan is in base coordinates; start: it is moved to the handle's first pose
+        self.anchor = s.str("anchor", "absolute", choices=("absolute", "start"))
 
 
 class _Tremor:
@@ -97,6 +100,15 @@ class _Tremor:
                 pos[k] += a * math.sin(arg)
                 vel[k] += a * w * math.cos(arg)
         return pos, vel
+
+
+def _quat_matrix(q: np.ndarray) -> np.ndarray:
+    x, y, z, w = (float(v) for v in q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
 
 
 def _clamp_norm(x: float, y: float, z: float, limit: float) -> tuple[float, float, float]:
@@ -164,6 +176,27 @@ class PlannedOperator:
         self._force = (0.0, 0.0, 0.0)
         self._torque = (0.0, 0.0, 0.0)
         self._progress_robot = 0.0
+        self._anchored = self.p.anchor == "absolute"
+
+    def anchor(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        """Move the whole plan rigidly so that it starts at this pose (``[operator] anchor = "start"``).
+
+        Positions shift by ``pos - p_0``; orientations turn by ``quat * conj(q_0)`` (base frame) about
+        the start point, so the person makes the paper's motion from wherever the handle is.
+        """
+        assert self.plan is not None
+        plan = self.plan
+        rot = qt.mul(qt.normalize(quat), qt.conj(plan.quat[0]))
+        rmat = _quat_matrix(rot)
+        p0 = plan.pos[0]
+        plan.pos = (plan.pos - p0) @ rmat.T + np.asarray(pos, dtype=float)
+        plan.vel = plan.vel @ rmat.T
+        plan.ang_vel = plan.ang_vel @ rmat.T
+        plan.path_pos = (plan.path_pos - p0) @ rmat.T + np.asarray(pos, dtype=float)
+        plan.quat = qt.make_continuous(qt.mul(np.broadcast_to(rot, plan.quat.shape), plan.quat))
+        self._tab.update(p=plan.pos.tolist(), v=plan.vel.tolist(), q=plan.quat.tolist(), w=plan.ang_vel.tolist())
+        self._path = plan.path_pos.tolist()
+        self._anchored = True
 
     def wrench(
         self, t: float, pos: np.ndarray, quat: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray
@@ -171,6 +204,8 @@ class PlannedOperator:
         p = self.p
         px, py, pz = pos.tolist() if isinstance(pos, np.ndarray) else pos
         t = float(t)
+        if not self._anchored:
+            self.anchor(np.asarray(pos, dtype=float), np.asarray(quat, dtype=float))
         if self._t_last is None:
             self._t_last = t
         dt = t - self._t_last

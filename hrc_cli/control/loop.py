@@ -1,0 +1,367 @@
+"""The one control loop every driver runs (sim now, UR over RTDE later): read, check, refer, comply, clamp, command, record.
+
+Per period::
+
+    state = arm.state()                      # pose, twist, wrench at the handle
+    stop if arm.healthy() or the watchdog says so (stale, NaN, |F| > max_force, tracking error)
+    nu  = speed_scaling(ctx)                 # hook: 1.0, or nu_c + nu_h (seed 001 Eq. 4), or Eq. 9 of seed 000
+    ref = reference.next(dt, nu)             # e.g. a DMP stepper (phase integrated, never closed form)
+    before_command(ctx)                      # hook: set admittance stiffness K(s), change goal, switch DMP
+    cmd = ref + admittance(F)                # optional compliance displacement (admittance.py)
+    arm.servo_pose(clamp(cmd))               # speed / acceleration / angular speed limits
+    record pose, twist, wrench, reference, /control/state, ground truth
+    after_step(ctx)                          # hook: intention estimators, extra topics
+    arm.wait_period()                        # the sim advances its physics here
+
+It knows only :mod:`hrc_cli.drivers.base` types. Step time is measured from the state read to just
+before ``wait_period`` (so the physics advance of the sim is excluded; recording is included).
+Ctrl+C stops the arm and ends the run normally (``result.interrupted``), so the caller closes the
+recording and the file is kept; a safety stop also ends the run normally with ``result.stop_reason``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from hrc_cli.control.admittance import Admittance
+from hrc_cli.control.safety import CommandLimiter, SafetyLimits, Watchdog
+from hrc_cli.drivers.base import Arm, ArmState
+from hrc_cli.motion import quaternion as qt
+from hrc_cli.motion.trajectory import Trajectory
+
+CONTROL_STATE_FIELDS = ("phase", "nu", "stiffness", "tracking_error", "step_us")
+
+
+@dataclass
+class Reference:
+    """One reference sample: pose (m, xyzw), twist (m/s, rad/s), phase, and whether the motion ended."""
+
+    pos: np.ndarray
+    quat: np.ndarray
+    lin_vel: np.ndarray
+    ang_vel: np.ndarray
+    phase: float = float("nan")
+    done: bool = False
+
+
+class ReferenceSource(Protocol):
+    """Anything that yields the next reference each period, its speed scaled by ``nu``."""
+
+    def next(self, dt: float, nu: float) -> Reference: ...
+
+
+class StepperReference:
+    """A DMP stepper (``CartesianDMP.stepper(...)``) as a reference source: ``step(dt, nu)`` per period."""
+
+    def __init__(self, stepper: Any) -> None:
+        self.stepper = stepper
+
+    def next(self, dt: float, nu: float) -> Reference:
+        s = self.stepper.step(dt, nu)
+        return Reference(
+            np.asarray(s.pos, dtype=float), np.asarray(s.quat, dtype=float), np.asarray(s.lin_vel, dtype=float),
+            np.asarray(s.ang_vel, dtype=float), float(s.phase), bool(s.done),
+        )
+
+
+class TrajectoryReference:
+    """Plays a sampled trajectory on its own clock ``u += nu * dt`` (linear interpolation, held at the end)."""
+
+    def __init__(self, traj: Trajectory) -> None:
+        if len(traj) < 2:
+            raise ValueError("a reference trajectory needs at least two samples")
+        self.t = traj.t - traj.t[0]
+        self.pos = traj.pos
+        self.quat = qt.make_continuous(traj.orientations)
+        self.vel = np.gradient(self.pos, self.t, axis=0)
+        self.u = 0.0
+
+    def next(self, dt: float, nu: float) -> Reference:
+        self.u = min(self.u + nu * dt, float(self.t[-1]))
+        i = int(min(np.searchsorted(self.t, self.u, side="right") - 1, self.t.size - 2))
+        w = (self.u - self.t[i]) / max(self.t[i + 1] - self.t[i], 1e-12)
+        pos = self.pos[i] + w * (self.pos[i + 1] - self.pos[i])
+        q = qt.normalize(self.quat[i] + w * (self.quat[i + 1] - self.quat[i]))
+        ang = qt.rotvec_between(self.quat[i], self.quat[i + 1]) / max(self.t[i + 1] - self.t[i], 1e-12)
+        done = self.u >= self.t[-1]
+        vel = np.zeros(3) if done else self.vel[i] * nu
+        return Reference(pos, q, vel, np.zeros(3) if done else ang * nu, self.u / max(self.t[-1], 1e-12), done)
+
+
+def min_jerk_move(
+    start_pos: np.ndarray, start_quat: np.ndarray, goal_pos: np.ndarray, goal_quat: np.ndarray,
+    *, speed: float = 0.1, min_duration: float = 0.5, dt: float = 0.002,
+) -> Trajectory:
+    """A minimum-jerk point-to-point move (position and orientation), e.g. to a skill's start pose."""
+    dist = float(np.linalg.norm(np.asarray(goal_pos) - np.asarray(start_pos)))
+    ang = float(qt.angle_between(start_quat, goal_quat))
+    duration = max(min_duration, 1.875 * dist / max(speed, 1e-6), 1.875 * ang / 0.5)
+    t = np.arange(0.0, duration + dt / 2, dt)
+    u = t / duration
+    s = u**3 * (10 - 15 * u + 6 * u**2)
+    pos = np.asarray(start_pos) + s[:, None] * (np.asarray(goal_pos) - np.asarray(start_pos))
+    rv = qt.rotvec_between(start_quat, goal_quat)
+    quat = qt.mul(qt.exp(0.5 * s[:, None] * rv), np.broadcast_to(start_quat, (t.size, 4)))
+    return Trajectory(t, pos, quat, meta={"kind": "min-jerk move"})
+
+
+@dataclass
+class StepContext:
+    """What the hooks see (and may change) in one period."""
+
+    loop: ControlLoop
+    k: int
+    state: ArmState
+    ground_truth: dict[str, Any] | None = None
+    reference: Reference | None = None
+    nu: float = 1.0
+    command_pos: np.ndarray | None = None
+    command_quat: np.ndarray | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def t(self) -> float:
+        return float(self.state.t)
+
+
+Hook = Callable[[StepContext], None]
+
+
+@dataclass
+class LoopResult:
+    """One run of the loop: samples, times, why it ended, step-time and tracking statistics."""
+
+    samples: int = 0
+    t_start: float = float("nan")
+    t_end: float = float("nan")
+    wall_s: float = 0.0
+    stop_reason: str | None = None
+    interrupted: bool = False
+    finished: bool = False
+    step_ns: list[int] = field(default_factory=list)
+    errors: list[float] = field(default_factory=list)
+    clamped: int = 0
+
+    @property
+    def duration(self) -> float:
+        """Arm time covered (s)."""
+        return 0.0 if self.samples == 0 else float(self.t_end - self.t_start)
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.duration / self.wall_s if self.wall_s > 0 else float("nan")
+
+    def step_stats(self) -> dict[str, float]:
+        """Per-step time of the loop (µs): p50, p99, max (physics advance excluded)."""
+        if not self.step_ns:
+            return {"p50_us": float("nan"), "p99_us": float("nan"), "max_us": float("nan")}
+        a = np.asarray(self.step_ns, dtype=float) / 1e3
+        return {"p50_us": float(np.percentile(a, 50)), "p99_us": float(np.percentile(a, 99)), "max_us": float(a.max())}
+
+    def tracking(self) -> dict[str, float]:
+        """|measured - reference| (m) over the run: RMS and max (servo mode only)."""
+        if not self.errors:
+            return {"rms_m": float("nan"), "max_m": float("nan")}
+        e = np.asarray(self.errors)
+        return {"rms_m": float(np.sqrt(np.mean(e * e))), "max_m": float(e.max())}
+
+
+class ControlLoop:
+    """The control loop with hooks; ``run`` may be called several times (e.g. approach, then the skill).
+
+    mode ``teach``: the arm is compliant, nothing is commanded, everything is recorded.
+    mode ``servo``: the arm tracks ``reference`` (+ admittance displacement), clamped by ``[safety]``.
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        limits: SafetyLimits,
+        *,
+        mode: str = "servo",
+        admittance: Admittance | None = None,
+        recorder: Any | None = None,
+        realtime: bool = False,
+        speed_scaling: Callable[[StepContext], float] | None = None,
+        before_command: list[Hook] | None = None,
+        after_step: list[Hook] | None = None,
+        record_ground_truth: bool = True,
+    ) -> None:
+        if mode not in ("teach", "servo"):
+            raise ValueError(f"mode must be 'teach' or 'servo', got {mode!r}")
+        self.arm = arm
+        self.limits = limits
+        self.mode = mode
+        self.admittance = admittance
+        self.recorder = recorder
+        self.realtime = realtime
+        self.speed_scaling = speed_scaling
+        self.before_command = list(before_command or [])
+        self.after_step = list(after_step or [])
+        self.record_ground_truth = record_ground_truth
+        self.period = float(arm.period)
+        self.watchdog = Watchdog(limits, self.period)
+        self.limiter = CommandLimiter(limits, self.period)
+        self.periods = 0  # periods done on this loop (the watchdog's clock)
+        self._started = False
+        self._last_ref: Reference | None = None
+        self._last_step_us = 0.0
+        self.stiffness = admittance.stiffness_scalar if admittance is not None else float("nan")
+
+    def _start(self) -> None:
+        if self._started:
+            return
+        self.arm.teach_mode(self.mode == "teach")
+        st = self.arm.state()
+        self.limiter.reset(st.pos, st.quat)
+        self._started = True
+
+    def run(
+        self,
+        reference: ReferenceSource | None = None,
+        *,
+        duration: float | None = None,
+        settle: float = 0.0,
+        stop_when: Callable[[StepContext], bool] | None = None,
+        progress: Callable[[float], None] | None = None,
+    ) -> LoopResult:
+        """Run until ``duration`` (s of arm time), the reference is done (+ ``settle`` s), ``stop_when``,
+        a safety stop or Ctrl+C. ``progress(seconds_done)`` is called about every 0.1 s of arm time."""
+        if self.mode == "servo" and reference is None:
+            raise ValueError("servo mode needs a reference source")
+        res = LoopResult()
+        self._start()
+        arm, rec, period = self.arm, self.recorder, self.period
+        wall0 = time.perf_counter()
+        next_progress = 0.1
+        done_at: float | None = None
+        try:
+            while True:
+                t0 = time.perf_counter_ns()
+                state = arm.state()
+                reason = arm.healthy(None) or self.watchdog.check(state, self.periods)
+                ctx = StepContext(self, self.periods, state)
+                t = float(state.t)
+                if res.samples == 0:
+                    res.t_start = t
+                if reason is None and self.mode == "servo" and self._last_ref is not None:
+                    lp, sp = self._last_ref.pos, state.pos
+                    err = math.sqrt((lp[0] - sp[0]) ** 2 + (lp[1] - sp[1]) ** 2 + (lp[2] - sp[2]) ** 2)
+                    res.errors.append(err)
+                    ctx.extra["tracking_error"] = err
+                    reason = self.watchdog.tracking(err)
+                if reason is not None:
+                    res.stop_reason = reason
+                    break
+                gt = arm.ground_truth() if self.record_ground_truth else None
+                ctx.ground_truth = gt
+                if reference is not None:
+                    ctx.nu = float(self.speed_scaling(ctx)) if self.speed_scaling is not None else 1.0
+                    ctx.reference = reference.next(period, ctx.nu)
+                    ctx.command_pos, ctx.command_quat = ctx.reference.pos, ctx.reference.quat
+                for hook in self.before_command:
+                    hook(ctx)
+                if self.mode == "servo":
+                    self._command(ctx)
+                if rec is not None:
+                    self._record(ctx, gt)
+                for hook in self.after_step:
+                    hook(ctx)
+                res.samples += 1
+                res.t_end = t
+                self._last_ref = ctx.reference
+                elapsed = t - res.t_start
+                if progress is not None and elapsed >= next_progress:
+                    progress(elapsed)
+                    next_progress += 0.1
+                if ctx.reference is not None and ctx.reference.done and done_at is None:
+                    done_at = t
+                    res.finished = True
+                stop = (
+                    (duration is not None and elapsed >= duration - 1e-9)
+                    or (done_at is not None and t - done_at >= settle - 1e-9)
+                    or (stop_when is not None and stop_when(ctx))
+                )
+                step = time.perf_counter_ns() - t0
+                res.step_ns.append(step)
+                self._last_step_us = step / 1e3
+                if stop:
+                    break
+                arm.wait_period()
+                self.periods += 1
+                if self.realtime:
+                    _sleep_until(wall0 + (res.samples) * period)
+        except KeyboardInterrupt:
+            res.interrupted = True
+        finally:
+            res.wall_s = time.perf_counter() - wall0
+            res.clamped = self.limiter.clamped
+            if res.stop_reason is not None or res.interrupted:
+                _safe_stop(arm)
+        return res
+
+    def _command(self, ctx: StepContext) -> None:
+        ref = ctx.reference
+        assert ref is not None
+        pos, quat = ctx.command_pos, ctx.command_quat
+        assert pos is not None and quat is not None
+        if self.admittance is not None:
+            w = ctx.state.wrench
+            dx, dr = self.admittance.step(self.period, w[:3], w[3:])
+            pos = pos + dx
+            if dr.any():
+                quat = qt.mul(qt.exp(0.5 * dr), quat)
+            self.stiffness = self.admittance.stiffness_scalar
+        pos, quat = self.limiter(pos, quat)
+        ctx.command_pos, ctx.command_quat = pos, quat
+        self.arm.servo_pose(pos, quat)
+
+    def _record(self, ctx: StepContext, gt: dict[str, Any] | None) -> None:
+        rec, s, t = self.recorder, ctx.state, float(ctx.state.t)
+        rec.pose("/tcp/pose", t, s.pos, s.quat)
+        rec.twist("/tcp/twist", t, s.lin_vel, s.ang_vel)
+        rec.wrench("/tcp/wrench", t, s.wrench[:3], s.wrench[3:])
+        ref = ctx.reference
+        if ref is not None:
+            rec.pose("/reference/pose", t, ref.pos, ref.quat)
+        rec.scalars(
+            "/control/state", t,
+            {
+                "phase": ref.phase if ref is not None else float("nan"),
+                "nu": ctx.nu,
+                "stiffness": self.stiffness,
+                "tracking_error": ctx.extra.get("tracking_error", float("nan")),
+                "step_us": self._last_step_us,
+            },
+        )
+        if gt is not None:
+            if "force" in gt:
+                rec.wrench("/operator/wrench", t, gt["force"], gt.get("torque", np.zeros(3)))
+            if "pos" in gt:
+                rec.pose("/operator/intended_pose", t, gt["pos"], gt.get("quat", qt.IDENTITY))
+            if "intention" in gt:
+                rec.scalars(
+                    "/operator/intention", t,
+                    {"intention": float(gt["intention"]), "progress": float(gt.get("progress", float("nan")))},
+                )
+
+
+def _safe_stop(arm: Arm) -> None:
+    with contextlib.suppress(Exception):  # the arm may already be gone (lost connection)
+        arm.stop()
+
+
+def _sleep_until(deadline: float) -> None:
+    """Sleep to 200 µs before ``deadline`` (perf_counter s), then spin (ANCHORS.md: ~0.15 µs late)."""
+    remaining = deadline - time.perf_counter()
+    if remaining > 2e-4:
+        time.sleep(remaining - 2e-4)
+    while time.perf_counter() < deadline:
+        pass

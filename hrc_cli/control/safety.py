@@ -1,0 +1,167 @@
+"""Safety limits of the control loop: watchdog on the inputs, force/tracking limits, command clamping.
+
+Everything here is scalar Python on 3-vectors (ANCHORS.md: numpy on tiny vectors costs more than
+the whole physics step). Limits come from the profile's ``[safety]`` table.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hrc_cli.drivers.base import ArmState
+from hrc_cli.io.profiles import Profile
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """``[safety]`` (SI units): command clamps and the thresholds that stop the loop."""
+
+    max_tcp_speed: float = 0.5  # m/s
+    max_tcp_accel: float = 2.0  # m/s^2
+    max_tcp_ang_speed: float = 1.0  # rad/s
+    max_force: float = 80.0  # N
+    max_torque: float = 15.0  # N·m
+    watchdog_s: float = 0.01  # s, a state older than this (loop clock) is stale
+    max_tracking_error: float = 0.05  # m
+    stale_periods: int = 3  # periods without a new state or wrench sample before stopping
+
+    @classmethod
+    def from_profile(cls, profile: Profile) -> SafetyLimits:
+        s = profile.section("safety")
+        d = cls()
+        return cls(
+            max_tcp_speed=s.float("max_tcp_speed", d.max_tcp_speed, min=1e-4, max=5.0),
+            max_tcp_accel=s.float("max_tcp_accel", d.max_tcp_accel, min=1e-3, max=100.0),
+            max_tcp_ang_speed=s.float("max_tcp_ang_speed", d.max_tcp_ang_speed, min=1e-4, max=10.0),
+            max_force=s.float("max_force", d.max_force, min=0.1, max=5000.0),
+            max_torque=s.float("max_torque", d.max_torque, min=0.01, max=1000.0),
+            watchdog_s=s.float("watchdog_s", d.watchdog_s, min=1e-4, max=10.0),
+            max_tracking_error=s.float("max_tracking_error", d.max_tracking_error, min=1e-4, max=10.0),
+            stale_periods=s.int("stale_periods", d.stale_periods, min=1, max=1000),
+        )
+
+
+def _finite(values: list[float]) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+class Watchdog:
+    """Checks each state before it is used; returns a one-line reason to stop, or None.
+
+    Stale data: the state's timestamp did not advance, or the wrench did not change at all (a real
+    F/T sensor's noise changes every sample), for ``stale_periods`` consecutive periods, or the
+    state is older than ``watchdog_s`` on the loop's own clock (first state time + periods done).
+    """
+
+    def __init__(self, limits: SafetyLimits, period: float) -> None:
+        self.limits = limits
+        self.period = period
+        self._last_t: float | None = None
+        self._last_w: list[float] | None = None
+        self._same_t = 0
+        self._same_w = 0
+        self._t0: float | None = None
+
+    def check(self, state: ArmState, periods_done: int) -> str | None:
+        lim = self.limits
+        pos = state.pos.tolist()
+        w = state.wrench.tolist()
+        t = float(state.t)
+        if not (_finite(pos) and _finite(state.quat.tolist()) and _finite(w) and math.isfinite(t)):
+            return "invalid state: NaN or infinite value in pose, twist or wrench"
+        if not _finite(state.lin_vel.tolist()) or not _finite(state.ang_vel.tolist()):
+            return "invalid state: NaN or infinite value in the twist"
+        if self._t0 is None:
+            self._t0 = t
+        if self._last_t is not None:
+            self._same_t = self._same_t + 1 if t <= self._last_t else 0
+        self._same_w = self._same_w + 1 if w == self._last_w else 0
+        self._last_t, self._last_w = t, w
+        if self._same_t >= lim.stale_periods:
+            return f"stale state: no new sample for {self._same_t} periods ({self._same_t * self.period * 1e3:.0f} ms)"
+        if self._same_w >= lim.stale_periods:
+            return f"stale wrench: the F/T reading did not change for {self._same_w} periods"
+        age = self._t0 + periods_done * self.period - t
+        if age > lim.watchdog_s + 1e-9:
+            return f"stale state: {age * 1e3:.1f} ms old (watchdog {lim.watchdog_s * 1e3:.1f} ms)"
+        fx, fy, fz, tx, ty, tz = w
+        f = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if f > lim.max_force:
+            return f"force limit: |F| = {f:.1f} N > max_force {lim.max_force:.1f} N"
+        tq = math.sqrt(tx * tx + ty * ty + tz * tz)
+        if tq > lim.max_torque:
+            return f"torque limit: |T| = {tq:.1f} N·m > max_torque {lim.max_torque:.1f} N·m"
+        return None
+
+    def tracking(self, error: float) -> str | None:
+        if error > self.limits.max_tracking_error:
+            return f"tracking error {error * 1e3:.1f} mm > max_tracking_error {self.limits.max_tracking_error * 1e3:.1f} mm"
+        return None
+
+
+class CommandLimiter:
+    """Clamps the commanded TCP motion per period: speed, acceleration, angular speed."""
+
+    def __init__(self, limits: SafetyLimits, period: float) -> None:
+        self.limits = limits
+        self.period = period
+        self._p: list[float] | None = None
+        self._v = [0.0, 0.0, 0.0]
+        self._q: list[float] | None = None
+        self.clamped = 0
+
+    def reset(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        self._p = [float(v) for v in pos]
+        self._q = [float(v) for v in quat]
+        self._v = [0.0, 0.0, 0.0]
+
+    def __call__(self, pos: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self._p is None or self._q is None:
+            self.reset(pos, quat)
+            return np.asarray(pos, dtype=float), np.asarray(quat, dtype=float)
+        dt, lim = self.period, self.limits
+        p0 = self._p
+        want = [float(v) for v in pos]
+        v = [(want[k] - p0[k]) / dt for k in range(3)]
+        clamped = False
+        sp = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        if sp > lim.max_tcp_speed:
+            f = lim.max_tcp_speed / sp
+            v = [x * f for x in v]
+            clamped = True
+        dv = [v[k] - self._v[k] for k in range(3)]
+        a = math.sqrt(dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]) / dt
+        if a > lim.max_tcp_accel:
+            f = lim.max_tcp_accel / a
+            v = [self._v[k] + dv[k] * f for k in range(3)]
+            clamped = True
+        p = [p0[k] + v[k] * dt for k in range(3)]
+        q = self._limit_rotation([float(x) for x in quat])
+        if q is None:
+            q = [float(x) for x in quat]
+        else:
+            clamped = True
+        self._p, self._v, self._q = p, v, q
+        self.clamped += int(clamped)
+        return np.array(p), np.array(q)
+
+    def _limit_rotation(self, q: list[float]) -> list[float] | None:
+        q0 = self._q
+        assert q0 is not None
+        dot = sum(a * b for a, b in zip(q0, q, strict=True))
+        if dot < 0.0:
+            q, dot = [-x for x in q], -dot
+        angle = 2.0 * math.acos(min(1.0, dot))
+        max_angle = self.limits.max_tcp_ang_speed * self.period
+        if angle <= max_angle or angle < 1e-12:
+            return None
+        f = max_angle / angle  # slerp fraction from q0 towards q
+        th = angle / 2.0
+        s = math.sin(th)
+        a, b = math.sin((1.0 - f) * th) / s, math.sin(f * th) / s
+        out = [a * x + b * y for x, y in zip(q0, q, strict=True)]
+        n = math.sqrt(sum(x * x for x in out))
+        return [x / n for x in out]
