@@ -19,7 +19,7 @@ DT = 0.002
 SCALAR_NAMES = ("phase", "speed_factor", "stiffness")
 
 
-def _samples(n: int, seed: int = 0) -> dict[str, np.ndarray]:
+def _samples(n: int, seed: int = 0, extreme: bool = True) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
@@ -32,12 +32,15 @@ def _samples(n: int, seed: int = 0) -> dict[str, np.ndarray]:
         "torque": rng.normal(size=(n, 3)),
         "values": rng.normal(size=(n, len(SCALAR_NAMES))),
     }
-    vals["pos"][0] = [-0.0, 1e-300, 1.7976931348623157e308]  # signed zero, subnormal-ish, max
+    if extreme:
+        vals["pos"][0] = [-0.0, 1e-300, 1.7976931348623157e308]  # signed zero, tiny, largest double
     return vals
 
 
-def _write(path, n: int, *, seed: int = 0, t0: float = 0.0, metadata=None, close: bool = True, **kw):
-    s = _samples(n, seed)
+def _write(
+    path, n: int, *, seed: int = 0, t0: float = 0.0, metadata=None, close: bool = True, extreme=True, **kw
+):
+    s = _samples(n, seed, extreme)
     rec = RecordingWriter(path, metadata=metadata, **kw)
     for i in range(n):
         t = t0 + i * DT
@@ -325,3 +328,55 @@ def test_file_is_readable_while_still_being_written(tmp_path):
         assert last - period - DT - 1e-9 <= got <= last - DT + 1e-9
         w.close()
         assert not read_recording(path).recovered
+
+
+def test_report_of_a_recording(tmp_path, monkeypatch):
+    from hrc_cli.report import recording as rep
+    from hrc_cli.ui import Ui
+
+    path = tmp_path / "r.mcap"
+    _write(path, 251, metadata={"profile": "default"}, extreme=False)
+    calls = []
+
+    def section(recording, *, ui, out_dir, options):
+        calls.append((recording.path, out_dir))
+        return {"events": len(recording.streams["/tcp/wrench"])}
+
+    monkeypatch.setattr(rep, "extra_sections", [("intention", section), ("broken", "math:no_such_function")])
+    res = rep.report(path, ui=Ui(json_mode=True), out_dir=tmp_path / "figs", options={})
+    assert res["kind"] == "recording" and res["recovered"] is False and res["messages"] == 4 * 251
+    assert res["metadata"] == {"profile": "default"}
+    assert res["duration_s"] == pytest.approx(0.5)
+    by_topic = {d["topic"]: d for d in res["topics"]}
+    assert by_topic["/tcp/pose"]["messages"] == 251
+    assert by_topic["/tcp/pose"]["rate_hz"] == pytest.approx(500.0)
+    assert by_topic["/control/state"]["names"] == list(SCALAR_NAMES)
+    assert sorted(p.rsplit("-", 1)[-1] for p in res["figures"]) == [
+        "pose.png",
+        "scalars.png",
+        "twist.png",
+        "wrench.png",
+    ]
+    assert all((tmp_path / "figs" / p.rsplit("/", 1)[-1]).stat().st_size > 10_000 for p in res["figures"])
+    assert res["sections"]["intention"] == {"events": 251} and calls == [(path, tmp_path / "figs")]
+    assert "error" in res["sections"]["broken"]
+
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
+    res = rep.report(cut, ui=Ui(json_mode=True), out_dir=tmp_path, options={"figures": False})
+    assert res["recovered"] is True and "not closed cleanly" in res["warnings"][0] and res["figures"] == []
+    assert 0 < res["messages"] < 4 * 251
+
+
+def test_hrc_report_cli_on_recordings(tmp_path, hrc):
+    import json
+
+    path = tmp_path / "c.mcap"
+    _write(path, 50)
+    out = hrc("report", str(path), "--json", "-o", str(tmp_path / "f"))
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["topics"][0]["messages"] == 50
+    bad = tmp_path / "bad.mcap"
+    bad.write_text("nope")
+    out = hrc("report", str(bad))
+    assert out.returncode == 2 and out.stderr.strip().count("\n") == 0 and "not an MCAP file" in out.stderr
