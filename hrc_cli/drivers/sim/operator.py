@@ -28,6 +28,7 @@ Choice: no reaction delay (muscle stiffness acts at once; the pace adaptation ha
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -78,28 +79,38 @@ class OperatorParams:
         self.follow_stiffness = s.float("follow_stiffness", 100.0, min=0.0, max=1e4)  # N/m, light touch
         self.follow_time = s.float("follow_time", 0.15, min=1e-3, max=10.0)  # s
         self.follow_max_force = s.float("follow_max_force", 5.0, min=0.0, max=100.0)  # N
-        # absolute: the plan is in base coordinates; start: it is moved to the handle's first pose
-        self.anchor = s.str("anchor", "absolute", choices=("absolute", "start"))
 
 
 class _Tremor:
-    """Three sinusoids per axis, frequencies uniform in the band, ``amp`` m RMS per axis."""
+    """Three sinusoids per axis, frequencies uniform in the band, ``amp`` m RMS per axis.
 
-    def __init__(self, amp: float, band: tuple[float, float], rng: np.random.Generator) -> None:
+    Tabulated every ``dt`` over ``span`` s (position and velocity, linear interpolation) and repeated
+    after that, so a call costs a few list look-ups instead of 18 trigonometric functions.
+    """
+
+    def __init__(self, amp: float, band: tuple[float, float], rng: np.random.Generator, span: float = 64.0,
+                 dt: float = 0.001) -> None:
         a = amp * math.sqrt(2.0 / 3.0)
         freqs = rng.uniform(band[0], band[1], size=(3, 3))
         phases = rng.uniform(0.0, 2.0 * math.pi, size=(3, 3))
-        self.terms = [[(a, 2.0 * math.pi * float(f), float(p)) for f, p in zip(fr, ph, strict=True)] for fr, ph in zip(freqs, phases, strict=True)]
+        t = np.arange(0.0, span + dt / 2, dt)
+        w = 2.0 * np.pi * freqs  # (axis, term)
+        arg = w[None, :, :] * t[:, None, None] + phases[None, :, :]
+        self.dt = dt
+        self.n = t.size - 1
+        self.pos = (a * np.sin(arg)).sum(axis=2).tolist()
+        self.vel = (a * w[None] * np.cos(arg)).sum(axis=2).tolist()
 
     def at(self, t: float) -> tuple[list[float], list[float]]:
-        pos = [0.0, 0.0, 0.0]
-        vel = [0.0, 0.0, 0.0]
-        for k, terms in enumerate(self.terms):
-            for a, w, p in terms:
-                arg = w * t + p
-                pos[k] += a * math.sin(arg)
-                vel[k] += a * w * math.cos(arg)
-        return pos, vel
+        f = (t / self.dt) % self.n
+        i = int(f)
+        w = f - i
+        a, b = self.pos[i], self.pos[i + 1]
+        c, d = self.vel[i], self.vel[i + 1]
+        return (
+            [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])],
+            [c[0] + w * (d[0] - c[0]), c[1] + w * (d[1] - c[1]), c[2] + w * (d[2] - c[2])],
+        )
 
 
 def _quat_matrix(q: np.ndarray) -> np.ndarray:
@@ -139,11 +150,13 @@ def _rot_error(q_to: list[float], q: list[float]) -> tuple[float, float, float]:
 class PlannedOperator:
     """A person following a :class:`Plan` (rebuilt per repetition from the scenario and the seed)."""
 
-    def __init__(self, profile: Profile, params: OperatorParams, *, seed: int = 0, task: str | None = None) -> None:
+    def __init__(self, profile: Profile, params: OperatorParams, *, seed: int = 0, kind: str | None = None) -> None:
         self.profile = profile
         self.p = params
         self.seed = int(seed)
-        self.task = task
+        self.kind = kind
+        # [scenario] anchor: "absolute" plan in base coordinates; "start": moved to the handle's first pose
+        self.anchor_mode = profile.section("scenario").str("anchor", "absolute", choices=("absolute", "start"))
         self.episode = -1
         self.plan: Plan | None = None
         self.reset(0)
@@ -151,7 +164,7 @@ class PlannedOperator:
     # --- OperatorModel -----------------------------------------------------------------------------
 
     def reset(self, episode: int) -> None:
-        plan = make_plan(self.profile, seed=self.seed, episode=episode, task=self.task)
+        plan = make_plan(self.profile, seed=self.seed, episode=episode, task=self.kind)
         if plan is None:
             raise ValueError("PlannedOperator needs a scenario with a plan")
         self.episode = int(episode)
@@ -176,10 +189,10 @@ class PlannedOperator:
         self._force = (0.0, 0.0, 0.0)
         self._torque = (0.0, 0.0, 0.0)
         self._progress_robot = 0.0
-        self._anchored = self.p.anchor == "absolute"
+        self._anchored = self.anchor_mode == "absolute"
 
     def anchor(self, pos: np.ndarray, quat: np.ndarray) -> None:
-        """Move the whole plan rigidly so that it starts at this pose (``[operator] anchor = "start"``).
+        """Move the whole plan rigidly so that it starts at this pose (``[scenario] anchor = "start"``).
 
         Positions shift by ``pos - p_0``; orientations turn by ``quat * conj(q_0)`` (base frame) about
         the start point, so the person makes the paper's motion from wherever the handle is.
@@ -236,7 +249,13 @@ class PlannedOperator:
         return np.array(self._force), np.array(self._torque)
 
     def ground_truth(self, t: float) -> dict[str, np.ndarray | float]:
-        """At the operator's current clock: intended pose (no tremor), velocity, intention, progress, wrench."""
+        """At the operator's current clock: intended pose (no tremor), velocity, intention, progress, wrench.
+
+        Empty until the first :meth:`wrench` call when the plan is anchored to the handle's first pose
+        (where the plan lies is not known before the hand touches the handle).
+        """
+        if not self._anchored:
+            return {}
         i, w = self._index()
         plan = self.plan
         assert plan is not None
@@ -303,26 +322,25 @@ class PlannedOperator:
         path = self._path
         m = len(path)
         j = self._j
-
-        def d2(k: int) -> float:
-            a = path[k]
-            return (a[0] - px) ** 2 + (a[1] - py) ** 2 + (a[2] - pz) ** 2
-
-        best = d2(j)
+        a = path[j]
+        best = (a[0] - px) ** 2 + (a[1] - py) ** 2 + (a[2] - pz) ** 2
+        moved = False
         while j + 1 < m:
-            nxt = d2(j + 1)
+            a = path[j + 1]
+            nxt = (a[0] - px) ** 2 + (a[1] - py) ** 2 + (a[2] - pz) ** 2
             if nxt > best:
                 break
-            j, best = j + 1, nxt
-        while j > 0:
-            prv = d2(j - 1)
+            j, best, moved = j + 1, nxt, True
+        while not moved and j > 0:
+            a = path[j - 1]
+            prv = (a[0] - px) ** 2 + (a[1] - py) ** 2 + (a[2] - pz) ** 2
             if prv >= best:
                 break
             j, best = j - 1, prv
         self._j = j
         a = path[j]
-        b = path[j + 1] if j + 1 < m else path[j]
-        c = path[j - 1] if j > 0 else path[j]
+        b = path[j + 1] if j + 1 < m else a
+        c = path[j - 1] if j > 0 else a
         tx, ty, tz = b[0] - c[0], b[1] - c[1], b[2] - c[2]
         tn = math.sqrt(tx * tx + ty * ty + tz * tz)
         assert self.plan is not None
@@ -415,10 +433,36 @@ class FollowingOperator:
         return None
 
 
-def operator_from_profile(profile: Profile, *, seed: int = 0, task: str | None = None) -> OperatorModel:
-    """The operator of the profile's scenario (``task`` overrides ``[scenario] kind``, e.g. ``"follow"``)."""
+OperatorFactory = Callable[..., OperatorModel]
+
+#: Scenario kinds whose operator is not the spring-damper :class:`PlannedOperator`:
+#: ``factory(profile, seed=..., task=...)``. Register with :func:`register_operator`.
+OPERATORS: dict[str, OperatorFactory] = {}
+
+
+def register_operator(*kinds: str) -> Callable[[OperatorFactory], OperatorFactory]:
+    """Decorator: ``operator_from_profile`` builds this operator for these scenario kinds."""
+
+    def deco(factory: OperatorFactory) -> OperatorFactory:
+        for kind in kinds:
+            OPERATORS[kind] = factory
+        return factory
+
+    return deco
+
+
+def operator_from_profile(
+    profile: Profile, *, seed: int = 0, task: str | None = None, kind: str | None = None
+) -> OperatorModel:
+    """The operator of the profile's scenario.
+
+    ``kind`` (or a ``task`` that names a scenario kind) overrides ``[scenario] kind``; ``kind="follow"``
+    gives the light-touch :class:`FollowingOperator` used while the robot replays a skill.
+    """
+    kind = scenario_kind(profile, kind if kind is not None else task)
+    if kind in OPERATORS:
+        return OPERATORS[kind](profile, seed=seed, task=task)
     params = OperatorParams(profile)
-    kind = scenario_kind(profile, task)
     if kind == "follow":
         return FollowingOperator(params, seed=seed)
-    return PlannedOperator(profile, params, seed=seed, task=task)
+    return PlannedOperator(profile, params, seed=seed, kind=kind)

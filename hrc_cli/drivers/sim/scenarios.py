@@ -18,7 +18,7 @@ Built-in kinds:
 
 - ``path``: waypoints (m), orientations (xyzw or rotation vectors, rad), duration, optional speed
   plan ``[[intention, duration_s, relative_speed], ...]``, lateral variability and duration spread.
-- ``slots``: a robot teach demonstration from ``[task] robot_home`` to one of ``[task] slots``
+- ``slots``: a robot teach demonstration from ``[task] slots_start`` to one of ``[task] slots``
   (``[scenario] slot = 1..4``), lifted over the table by ``[scenario] lift``.
 - ``follow``: no plan; the operator's hand lightly follows the handle (passive, replay).
 """
@@ -39,8 +39,9 @@ ScenarioBuilder = Callable[[Profile, int, np.random.Generator], Plan | None]
 
 SCENARIOS: dict[str, ScenarioBuilder] = {}
 
-#: Modules that register further kinds when imported (added by the collaboration helpers).
-PLUGINS: list[str] = []
+#: Modules that register further kinds when imported (added by the collaboration helpers); a module
+#: that is not installed is skipped.
+PLUGINS: list[str] = ["hrc_cli.drivers.sim.scenario_intent"]
 
 DEFAULT_KIND = "path"
 
@@ -55,18 +56,34 @@ def register_scenario(kind: str) -> Callable[[ScenarioBuilder], ScenarioBuilder]
     return deco
 
 
+_loaded = False
+
+
 def _load_plugins() -> None:
+    global _loaded
+    if _loaded:
+        return
+    _loaded = True
     for name in PLUGINS:
-        importlib.import_module(name)
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
 
 
 def scenario_kind(profile: Profile, task: str | None = None) -> str:
-    """The scenario kind: ``task`` when given, else ``[scenario] kind`` (default ``path``)."""
+    """The scenario kind: ``task`` when it names a registered kind (e.g. ``"follow"``), else
+    ``[scenario] kind`` (default ``path``). ``SimArm`` passes the model's task name (``curtain-wall``,
+    ``rod``, ``slots``), which is not a kind, so the profile decides."""
     _load_plugins()
-    kind = task if task is not None else profile.section("scenario").str("kind", DEFAULT_KIND)
+    if task is not None and task in SCENARIOS:
+        return task
+    kind = profile.section("scenario").str("kind", DEFAULT_KIND)
     if kind not in SCENARIOS:
-        where = "task" if task is not None else f"{profile.path}: [scenario].kind"
-        raise ProfileError(f"{where}: unknown scenario kind {kind!r}", hint=f"known: {', '.join(sorted(SCENARIOS))}")
+        raise ProfileError(
+            f"{profile.path}: [scenario].kind: unknown scenario kind {kind!r}", hint=f"known: {', '.join(sorted(SCENARIOS))}"
+        )
     return kind
 
 
@@ -174,11 +191,13 @@ def _path(profile: Profile, episode: int, rng: np.random.Generator) -> Plan:
 @register_scenario("slots")
 def _slots(profile: Profile, episode: int, rng: np.random.Generator) -> Plan:
     """Robot teach demo (seed 002 Sec. IV-C: kinesthetic guiding to each slot): home → above slot → slot."""
+    from hrc_cli.drivers.sim.model import task_from_profile  # the model's slot geometry and defaults
+
     sec = profile.section("scenario")
-    task = profile.section("task")
-    slots = read_points(task, "slots")
+    spec = task_from_profile(profile, "slots")
+    slots = spec.v("slots")
     k = sec.int("slot", 1, min=1, max=slots.shape[0])
-    home = task.vector("robot_home", 3)
+    home = spec.v("slots_start")
     lift = sec.float("lift", 0.08, min=0.0, max=1.0)
     approach = sec.float("approach", 0.04, min=0.005, max=0.5)
     goal = slots[k - 1]
