@@ -16,12 +16,15 @@ Choices where the paper is silent (also in docs/intent-impulse.md):
   (``impulse_threshold``, N/s) and a force (``force_threshold``, N) independent of speed. Below
   ``direction_speed`` the direction of motion is undefined; the classifier then projects on the
   caller's ``direction`` (the path tangent at the current progress, which the stitcher knows) or,
-  offline, on the direction of the filtered force itself.
+  offline, on the last direction of motion, or before any motion on the direction of the filtered
+  force itself.
 * Phases of Fig. 4: ``standstill`` (speed below ``stop_speed``; intention 0 unless the operator
   pushes: a force above ``start_force`` that is still rising starts the motion) → ``initiation``
   (Eq. 11, expected +1) until the speed passes ``operation_speed`` (paper: 0.25 m/s) →
   ``operation`` (Eq. 11) → ``termination`` once the speed falls below ``operation_speed`` again
-  (Eq. 11, expected −1) → ``standstill``.
+  (Eq. 11, expected −1) → ``standstill`` once speed, force and impulse are below ``stop_speed``,
+  ``start_force`` and ``impulse_threshold`` (the paper: "when the robot's end-movement speed and applied force are below a
+  threshold, the system defines this period as either the start or end stage").
 * A new intention is reported only after Eq. 11 has given it for ``hold_s`` without interruption
   (debouncing against sensor noise); the delay this adds is part of the measured detection delay.
 * Non-finite or saturated samples (any force axis beyond ``saturation_force`` or torque axis beyond
@@ -35,7 +38,7 @@ Choices where the paper is silent (also in docs/intent-impulse.md):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -69,11 +72,11 @@ class ImpulseParams:
     start_force: float = 2.0         # N, a push above this (and rising) starts the motion
     impulse_threshold: float = 6.0   # N/s, |v̂·df_H| above this is an acceleration/deceleration impulse
     force_threshold: float = 0.0     # N, v̂·f_H above this counts as "force along v" (Eq. 11)
-    hold_s: float = 0.02             # s, Eq. 11 must give a new intention this long before it is reported
+    hold_s: float = 0.01             # s, Eq. 11 must give a new intention this long before it is reported
     saturation_force: float = 290.0  # N, |F_i| at or above this is a saturated sample (FT 300: ±300 N)
     saturation_torque: float = 29.0  # N·m, (FT 300: ±30 N·m)
     force_sign: float = 1.0          # +1 if the sensor reads the force the operator applies, −1 if its reaction
-    kalman: KalmanParams = KalmanParams()
+    kalman: KalmanParams = field(default_factory=KalmanParams)
 
     @classmethod
     def from_profile(cls, profile: Profile) -> ImpulseParams:
@@ -138,6 +141,7 @@ class ImpulseClassifier:
         self._cand_t = 0.0
         self._checked = False
         self._last: Intention | None = None
+        self._dir: tuple[float, float, float] | None = None
 
     @property
     def rejected(self) -> int:
@@ -184,8 +188,11 @@ class ImpulseClassifier:
         speed = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
         if speed > p.direction_speed:
             u0, u1, u2 = v0 / speed, v1 / speed, v2 / speed
+            self._dir = (u0, u1, u2)
         elif direction is not None:
             u0, u1, u2 = (float(c) for c in direction)
+        elif self._dir is not None:
+            u0, u1, u2 = self._dir
         else:
             fn = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
             u0, u1, u2 = (x[0] / fn, x[1] / fn, x[2] / fn) if fn > 1e-9 else (0.0, 0.0, 0.0)
@@ -205,7 +212,7 @@ class ImpulseClassifier:
         elif phase == "termination":
             if speed > p.operation_speed:
                 phase = "operation"
-            elif speed < p.stop_speed and raw != ACCELERATE:
+            elif speed < p.stop_speed and abs(f_par) < p.start_force and abs(df_par) < p.impulse_threshold:
                 phase = "standstill"
         self.phase = phase
         # debounce: report a new code once Eq. 11 has held it for hold_s

@@ -100,7 +100,7 @@ class Stitcher:
         self.end = float(min(ends))
         if grid_s is None:
             grid_s = min(float(np.median(np.diff(trajectories[k].t))) / self.taus[k] for k in self.taus)
-        n = max(2, int(math.ceil(self.end / grid_s)) + 1)
+        n = max(2, math.ceil(self.end / grid_s) + 1)
         self.grid = np.linspace(0.0, self.end, n)
         self.ds = float(self.grid[1] - self.grid[0])
         self._pos: dict[int, list[list[float]]] = {}
@@ -178,14 +178,12 @@ class Stitcher:
         f = min(self.progress / self.ds, len(self.grid) - 1.0)
         i = int(f)
         d = self._dp[CONSTANT if CONSTANT in self._dp else next(iter(self._dp))]
-        # look slightly ahead: at the very start the DMP velocity is zero
-        j = i
-        while j < len(d) - 1:
+        # look slightly ahead (at the very start the DMP velocity is zero), then back (at the end)
+        for j in (*range(i, len(d)), *range(min(i, len(d) - 1), -1, -1)):
             v = d[j]
             n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
             if n > 1e-6:
                 return (v[0] / n, v[1] / n, v[2] / n)
-            j += 1
         return (0.0, 0.0, 0.0)
 
     def reference(self, code: int = CONSTANT) -> Trajectory:
