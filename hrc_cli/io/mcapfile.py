@@ -305,6 +305,13 @@ def _channel(body: memoryview) -> ChannelInfo:
     return ChannelInfo(cid, topic, enc, sid)
 
 
+def gather(u8: np.ndarray, offs: np.ndarray, start: int, width: int) -> np.ndarray:
+    """(N, width) bytes at ``offs + start`` (row copies from a sliding-window view: one index per row)."""
+    if u8.size < width:
+        return np.zeros((0, width), np.uint8)
+    return np.lib.stride_tricks.sliding_window_view(u8, width)[offs + start]
+
+
 def _index_covers(raw: bytes, index: dict[int, np.ndarray]) -> bool:
     """True when the MessageIndex offsets tile the whole chunk with Message records of their channels."""
     if not index:
@@ -315,11 +322,11 @@ def _index_covers(raw: bytes, index: dict[int, np.ndarray]) -> bool:
     u8 = np.frombuffer(raw, np.uint8)
     if not np.all(u8[offs] == Opcode.MESSAGE):
         return False
-    lengths = u8[offs[:, None] + np.arange(1, 9)].copy().view("<u8").reshape(-1)
+    lengths = gather(u8, offs, 1, 8).view("<u8").reshape(-1)
     if int(lengths.sum()) + 9 * offs.size != len(raw):
         return False
     for cid, o in index.items():
-        ids = u8[o[:, None] + np.arange(9, 11)].copy().view("<u2").reshape(-1)
+        ids = gather(u8, o, 9, 2).view("<u2").reshape(-1)
         if not np.all(ids == cid):
             return False
     return True

@@ -34,7 +34,7 @@ import numpy as np
 from hrc_cli import __version__
 from hrc_cli.errors import InputError
 from hrc_cli.io import cdr
-from hrc_cli.io.mcapfile import MESSAGE_OVERHEAD, ChunkedWriter, NotMcap, scan
+from hrc_cli.io.mcapfile import MESSAGE_OVERHEAD, ChunkedWriter, NotMcap, gather, scan
 from hrc_cli.motion.trajectory import Trajectory
 
 LIBRARY = f"hrc-cli/{__version__}"
@@ -43,6 +43,7 @@ DEFAULT_FRAME = "base"
 _MAX_CHUNK_BYTES = 4 << 20  # also close a chunk this big, whatever the recorded time
 _NS = 1_000_000_000
 _ENCAP = cdr.ENCAP_LE
+_ND = np.ndarray
 
 
 class _Topic:
@@ -114,18 +115,30 @@ class RecordingWriter:
     # -- public API ---------------------------------------------------------------------------------------
     def pose(self, topic: str, t: float, pos: Sequence[float], quat: Sequence[float]) -> None:
         """``geometry_msgs/msg/PoseStamped``: position (m) and unit quaternion ``(x, y, z, w)``."""
+        if type(pos) is _ND:  # ndarray.tolist() then unpack: ~3x faster than unpacking numpy scalars
+            pos = pos.tolist()
+        if type(quat) is _ND:
+            quat = quat.tolist()
         x, y, z = pos
         qx, qy, qz, qw = quat
         self._put(topic, "pose", t, (x, y, z, qx, qy, qz, qw))
 
     def twist(self, topic: str, t: float, lin: Sequence[float], ang: Sequence[float]) -> None:
         """``geometry_msgs/msg/TwistStamped``: linear (m/s) and angular (rad/s) velocity."""
+        if type(lin) is _ND:  # ndarray.tolist() then unpack: ~3x faster than unpacking numpy scalars
+            lin = lin.tolist()
+        if type(ang) is _ND:
+            ang = ang.tolist()
         a, b, c = lin
         d, e, f = ang
         self._put(topic, "twist", t, (a, b, c, d, e, f))
 
     def wrench(self, topic: str, t: float, force: Sequence[float], torque: Sequence[float]) -> None:
         """``geometry_msgs/msg/WrenchStamped``: force (N) and torque (N·m)."""
+        if type(force) is _ND:  # ndarray.tolist() then unpack: ~3x faster than unpacking numpy scalars
+            force = force.tolist()
+        if type(torque) is _ND:
+            torque = torque.tolist()
         a, b, c = force
         d, e, f = torque
         self._put(topic, "wrench", t, (a, b, c, d, e, f))
@@ -359,7 +372,7 @@ def read_recording(path: str | Path) -> Recording:
         offs = sc.offsets.get(cid, np.zeros(0, np.int64))
         try:
             rec.streams[ch.topic] = _decode_stream(ch.topic, name, sc.data, u8, offs)
-        except cdr.CdrError as exc:
+        except (ValueError, IndexError, struct.error) as exc:  # CdrError is a ValueError
             rec.warnings.append(f"topic {ch.topic}: messages do not decode as {name} ({exc}); skipped")
     rec.warnings.extend(sc.notes)
     if rec.skipped:
@@ -379,11 +392,6 @@ def read_recording(path: str | Path) -> Recording:
     return rec
 
 
-def _gather(u8: np.ndarray, offs: np.ndarray, start: int, width: int) -> np.ndarray:
-    """(N, width) bytes at ``offs + start``."""
-    return u8[offs[:, None] + np.arange(start, start + width)]
-
-
 def _decode_stream(topic: str, schema: str, data: bytes, u8: np.ndarray, offs: np.ndarray) -> Stream:
     """All messages of one channel: bulk numpy decode when every message has the first one's layout,
     else message by message."""
@@ -392,14 +400,14 @@ def _decode_stream(topic: str, schema: str, data: bytes, u8: np.ndarray, offs: n
     if n == 0:
         k = sum(w for _, w in cdr.FIELDS.get(kind, ()))
         return _make_stream(topic, schema, np.zeros(0), np.zeros((0, k)), "", [])
-    rec_len = _gather(u8, offs, 1, 8).copy().view("<u8").reshape(-1)
-    log_ns = _gather(u8, offs, 15, 8).copy().view("<u8").reshape(-1).astype(np.int64)
+    rec_len = gather(u8, offs, 1, 8).view("<u8").reshape(-1)
+    log_ns = gather(u8, offs, 15, 8).view("<u8").reshape(-1).astype(np.int64)
     data_len = rec_len.astype(np.int64) - (MESSAGE_OVERHEAD - 9)
     first = int(offs[0]) + MESSAGE_OVERHEAD
     d0 = cdr.decode(schema, data[first : first + int(data_len[0])])
     size = int(data_len[0])
     if d0.little_endian and np.all(data_len == size):
-        block = _gather(u8, offs, MESSAGE_OVERHEAD, size)
+        block = gather(u8, offs, MESSAGE_OVERHEAD, size)
         lo, hi = 4 + 8, 4 + d0.doubles_at
         if np.all(block[:, :4] == block[0, :4]) and np.all(block[:, lo:hi] == block[0, lo:hi]):
             k = len(d0.values)
