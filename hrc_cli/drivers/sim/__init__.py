@@ -1,0 +1,19 @@
+"""The physics simulation driver: MuJoCo UR5e-like arm with the task tool, F/T sensor and operator hook."""
+
+from __future__ import annotations
+
+from hrc_cli.drivers.sim.arm import ControlParams, FtParams, NullOperator, OperatorModel, SimArm
+from hrc_cli.drivers.sim.model import TASKS, SimModel, TaskSpec, load_model, task_from_profile
+
+__all__ = [
+    "TASKS",
+    "ControlParams",
+    "FtParams",
+    "NullOperator",
+    "OperatorModel",
+    "SimArm",
+    "SimModel",
+    "TaskSpec",
+    "load_model",
+    "task_from_profile",
+]

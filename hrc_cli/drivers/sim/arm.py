@@ -1,0 +1,756 @@
+"""``SimArm``: the MuJoCo arm behind the common :class:`~hrc_cli.drivers.base.Arm` interface.
+
+One control period is ``n_sub`` physics substeps (``[robot] control_rate_hz`` and ``[sim] timestep``).
+Each substep runs ``mj_step1`` → operator wrench into ``xfrc_applied`` of the handle body →
+``mj_step2``; the data is always left *after* ``mj_step1`` of the next step, so :meth:`state`
+reads kinematics consistent with ``data.time`` (a plain ``mj_step`` leaves sites one step behind).
+
+Modes (like a UR e-Series seen through RTDE):
+
+- **servo** (``servo_pose``): the command is turned once per period into joint targets by one
+  damped least-squares step on the current Jacobian, ``q* = q + J^T (J J^T + l^2 I)^-1 e`` with
+  ``e = [p* - p; rotvec(q* conj(q))]``, plus a velocity feed-forward ``J^+ v*`` from the change of
+  the command; the joints then track ``q*`` with a stiff PD (MuJoCo ``general`` actuators, gains
+  ``kp = M_ii w^2``, ``kv = 2 zeta M_ii w`` from the joint-space inertia at home; the damping is
+  integrated implicitly by ``implicitfast``). Gravity (arm, tool, handle) is compensated by body
+  ``gravcomp``, i.e. exactly, as the UR controller does with a configured payload.
+- **teach**: the PD gains are zero; gravity is compensated; a Cartesian damping
+  ``tau = -J^T D J qdot`` at the TCP (``[sim] teach_damping_lin`` N·s/m, ``teach_damping_ang``
+  N·m·s/rad) plus the joints' own damping make it back-drivable and calm: a constant push ``F``
+  settles at a TCP speed of about ``F / D``.
+- **speed** (``speed``): servo to a pose integrated from the commanded twist.
+- **stop**: servo to a pose integrated from the current twist while it decelerates at
+  ``[sim] stop_decel_lin`` / ``stop_decel_ang``, then hold.
+
+The wrench in :class:`ArmState` is what the F/T sensor between handle and object reads, with a
+per-run bias and Gaussian noise (``[ft]``), zeroed at start, the handle's own weight removed with
+its known mass and centre of mass (a payload setting, as on a Robotiq/ATI sensor), rotated to the
+base frame and moved to the grip point. It equals the operator's applied wrench within the noise,
+plus the handle's inertial force ``m_handle * a`` (0.1 kg by default: ≤ 0.05 N at 0.5 m/s²).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import mujoco
+import numpy as np
+
+from hrc_cli.drivers.base import Arm, ArmState
+from hrc_cli.drivers.sim.model import JOINT_NAMES, TORQUE_LIMIT, SimModel, load_model
+from hrc_cli.errors import DeviceError, InputError
+from hrc_cli.io.profiles import Profile
+
+_G = 9.81
+
+
+class OperatorModel(Protocol):
+    """The person at the handle (implemented in ``hrc_cli.drivers.sim.operator``)."""
+
+    def reset(self, episode: int) -> None: ...
+
+    def wrench(
+        self, t: float, pos: np.ndarray, quat: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Force (N) and torque (N·m) the person applies at the handle, base frame."""
+        ...
+
+    def ground_truth(self, t: float) -> dict[str, np.ndarray | float]: ...
+
+
+class NullOperator:
+    """Nobody at the handle: zero wrench."""
+
+    def reset(self, episode: int) -> None:
+        return None
+
+    def wrench(
+        self, t: float, pos: np.ndarray, quat: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros(3), np.zeros(3)
+
+    def ground_truth(self, t: float) -> dict[str, np.ndarray | float]:
+        return {}
+
+
+@dataclass(frozen=True)
+class FtParams:
+    """``[ft]``: sensor noise (per-axis standard deviations) and per-run bias (N, N·m)."""
+
+    noise_force_sd: float = 0.05
+    noise_torque_sd: float = 0.002
+    bias_force_sd: float = 2.0
+    bias_torque_sd: float = 0.05
+    zero_samples: int = 100
+
+    @classmethod
+    def from_profile(cls, profile: Profile) -> FtParams:
+        s = profile.section("ft")
+        d = cls()
+        return cls(
+            noise_force_sd=s.float("noise_force_sd", d.noise_force_sd, min=0.0),
+            noise_torque_sd=s.float("noise_torque_sd", d.noise_torque_sd, min=0.0),
+            bias_force_sd=s.float("bias_force_sd", d.bias_force_sd, min=0.0),
+            bias_torque_sd=s.float("bias_torque_sd", d.bias_torque_sd, min=0.0),
+            zero_samples=s.int("zero_samples", d.zero_samples, min=1),
+        )
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """``[sim]`` controller keys (rad/s, N·s/m, N·m·s/rad, m/s², rad/s², rad/s)."""
+
+    servo_omega: float = 100.0
+    servo_zeta: float = 1.0
+    ik_damping: float = 0.01
+    teach_damping_lin: float = 30.0
+    teach_damping_ang: float = 3.0
+    stop_decel_lin: float = 2.0
+    stop_decel_ang: float = 4.0
+    max_joint_speed: float = 3.2
+    reset_on_episode: bool = True
+
+    @classmethod
+    def from_profile(cls, profile: Profile) -> ControlParams:
+        s = profile.section("sim")
+        d = cls()
+        return cls(
+            servo_omega=s.float("servo_omega", d.servo_omega, min=1.0, max=1000.0),
+            servo_zeta=s.float("servo_zeta", d.servo_zeta, min=0.1, max=5.0),
+            ik_damping=s.float("ik_damping", d.ik_damping, min=0.0),
+            teach_damping_lin=s.float("teach_damping_lin", d.teach_damping_lin, min=0.0),
+            teach_damping_ang=s.float("teach_damping_ang", d.teach_damping_ang, min=0.0),
+            stop_decel_lin=s.float("stop_decel_lin", d.stop_decel_lin, min=0.01),
+            stop_decel_ang=s.float("stop_decel_ang", d.stop_decel_ang, min=0.01),
+            max_joint_speed=s.float("max_joint_speed", d.max_joint_speed, min=0.1),
+            reset_on_episode=s.bool("reset_on_episode", d.reset_on_episode),
+        )
+
+
+_TEACH, _SERVO, _SPEED, _STOP = "teach", "servo", "speed", "stop"
+
+
+class SimArm(Arm):
+    """The simulated UR5e-like arm with its task tool, F/T sensor and (optionally) an operator."""
+
+    name = "sim"
+
+    def __init__(
+        self,
+        sim_model: SimModel,
+        *,
+        period: float,
+        seed: int = 0,
+        realtime: bool = False,
+        operator: OperatorModel | None = None,
+        ft: FtParams | None = None,
+        control: ControlParams | None = None,
+    ) -> None:
+        dt = float(sim_model.model.opt.timestep)
+        n_sub = round(period / dt)
+        if n_sub < 1 or abs(n_sub * dt - period) > 1e-9:
+            raise InputError(
+                f"control period {period * 1e3:.4g} ms is not an integer number of {dt * 1e3:.4g} ms physics steps",
+                hint="choose [sim] timestep dividing 1 / [robot] control_rate_hz",
+            )
+        self.sm = sim_model
+        self.model = sim_model.model
+        self._period = n_sub * dt
+        self.n_sub = n_sub
+        self.seed = int(seed)
+        self.realtime = bool(realtime)
+        self.operator: OperatorModel = operator if operator is not None else NullOperator()
+        self.ft = ft or FtParams()
+        self.ctl = control or ControlParams()
+        self.data: mujoco.MjData | None = None
+        self.task = sim_model.task
+        self.tcp_site = sim_model.site[sim_model.task.tcp]
+        self.handle_site = sim_model.site["handle"]
+        self.ft_site = sim_model.site["ft"]
+        self.handle_body = sim_model.handle_body
+        self.handle_mass = float(self.model.body_mass[self.handle_body])
+        # grip point relative to the sensor, in the handle (= sensor site) frame
+        self._r_local = self.model.body_ipos[self.handle_body] - self.model.site_pos[self.ft_site]
+        self._mode = _STOP
+        self._fault: str | None = None
+        self._episode = -1
+        self._applied = np.zeros(6)
+        self._wrench = np.zeros(6)
+        self._bias_est = np.zeros(6)
+        self._bias = np.zeros(6)
+        self._rng = np.random.default_rng(self.seed)
+        self._noise = np.zeros((0, 6))
+        self._noise_rows: list[list[float]] = []
+        self._noise_i = 0
+        self._offset = [0.0] * 6
+        self._r_local_t = tuple(float(x) for x in self._r_local)
+        self._nu = int(self.model.nu)
+        self._limits = [tuple(r) for r in self.model.jnt_range[: self._nu].tolist()]
+        self._checks = 0
+        self._step = 0
+        self._state: ArmState | None = None
+        self._state_step = -1
+        self._quat4s = np.zeros(4)
+        self._hquat4 = np.zeros(4)
+        self._hvel6 = np.zeros(6)
+        self._xfrc_h = np.zeros(6)
+        self._pinv = np.zeros((self.model.nv, 6))
+        self._pinv_age = 0
+        self._qbuf1 = np.zeros(4)
+        self._qbuf2 = np.zeros(4)
+        self._rbuf = np.zeros(3)
+        self._rhs = np.zeros((6, 2))
+        self._lo = self.model.jnt_range[: self._nu, 0].copy()
+        self._hi = self.model.jnt_range[: self._nu, 1].copy()
+        c = self.ctl
+        self._teach_d = np.array([c.teach_damping_lin] * 3 + [c.teach_damping_ang] * 3)
+        self._jac = np.zeros((6, self.model.nv))
+        self._vel6 = np.zeros(6)
+        self._quat4 = np.zeros(4)
+        self._cmd_pos = np.zeros(3)
+        self._cmd_quat = np.array([1.0, 0.0, 0.0, 0.0])  # wxyz
+        self._cmd_lin = np.zeros(3)
+        self._cmd_ang = np.zeros(3)
+        self._cmd_t = -np.inf
+        self._ff_pending = False
+        self._kp = np.zeros(self.model.nu)
+        self._kv = np.zeros(self.model.nu)
+        self._ff_gain = np.zeros(self.model.nu)
+        self._ff_gain_t: tuple[float, ...] = (0.0,) * int(self.model.nu)
+        self._saturated_steps = 0
+        self._wall0 = 0.0
+        self._t0 = 0.0
+        self._lag = 0.0
+
+    # --- construction ---------------------------------------------------------------------------
+
+    @classmethod
+    def from_profile(
+        cls,
+        profile: Profile,
+        *,
+        seed: int = 0,
+        task: str | None = None,
+        realtime: bool = False,
+        operator: OperatorModel | None = None,
+    ) -> SimArm:
+        """Build from ``[robot] control_rate_hz``, ``[sim]``, ``[ft]`` and ``[task]``.
+
+        Without ``operator``, one is built by ``hrc_cli.drivers.sim.operator.operator_from_profile``
+        when that module exists, else nobody holds the handle.
+        """
+        rate = profile.section("robot").float("control_rate_hz", 500.0, min=1.0, max=10000.0)
+        sm = load_model(profile, task)
+        if operator is None:
+            try:
+                from hrc_cli.drivers.sim import operator as op_module
+            except ImportError:
+                op_module = None
+            if op_module is not None and hasattr(op_module, "operator_from_profile"):
+                operator = op_module.operator_from_profile(profile, seed=seed, task=sm.task.name)
+        return cls(
+            sm,
+            period=1.0 / rate,
+            seed=seed,
+            realtime=realtime,
+            operator=operator,
+            ft=FtParams.from_profile(profile),
+            control=ControlParams.from_profile(profile),
+        )
+
+    # --- Arm interface --------------------------------------------------------------------------
+
+    @property
+    def period(self) -> float:
+        return self._period
+
+    @property
+    def started(self) -> bool:
+        return self.data is not None
+
+    def start(self) -> None:
+        """Build the data at the home configuration, draw the F/T bias, zero the sensor, hold."""
+        m = self.model
+        self.data = mujoco.MjData(m)
+        d = self.data
+        d.qpos[:] = self.sm.home_q
+        mujoco.mj_forward(m, d)
+        self._xfrc_h = d.xfrc_applied[self.handle_body]
+        self._step = 0
+        self._state = None
+        self._gains_from_inertia()
+        ft = self.ft
+        self._bias = np.concatenate(
+            [self._rng.normal(0.0, ft.bias_force_sd, 3), self._rng.normal(0.0, ft.bias_torque_sd, 3)]
+        )
+        self._refill_noise()
+        self.zero_ft(ft.zero_samples)
+        self._hold_here()
+        mujoco.mj_step1(m, d)
+        self._measure()
+        self._t0 = float(d.time)
+        self._wall0 = time.perf_counter()
+
+    def state(self) -> ArmState:
+        """The latest sample (cached within a period: calling it twice costs nothing)."""
+        d = self._need()
+        if self._state is not None and self._state_step == self._step:
+            return self._state
+        q4, v6 = self._quat4s, self._vel6
+        mujoco.mju_mat2Quat(q4, d.site_xmat[self.tcp_site])
+        mujoco.mj_objectVelocity(self.model, d, _SITE, self.tcp_site, v6, 0)
+        w, x, y, z = q4.tolist()
+        v = v6.tolist()
+        st = ArmState(
+            t=d.time,
+            pos=d.site_xpos[self.tcp_site].copy(),
+            quat=np.array((x, y, z, w)),
+            lin_vel=np.array(v[3:]),
+            ang_vel=np.array(v[:3]),
+            wrench=self._wrench.copy(),
+        )
+        self._state, self._state_step = st, self._step
+        return st
+
+    def teach_mode(self, enabled: bool) -> None:
+        self._need()
+        if enabled:
+            self._mode = _TEACH
+            self._set_gains(False)
+        else:
+            self._hold_here()
+
+    def servo_pose(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        d = self._need()
+        px, py, pz = (float(v) for v in pos)
+        x, y, z, w = (float(v) for v in quat)
+        n = math.sqrt(x * x + y * y + z * z + w * w)
+        if not (math.isfinite(px + py + pz) and math.isfinite(n) and n > 1e-9):
+            raise InputError("servo_pose: the commanded pose must be finite with a non-zero quaternion")
+        q = np.array((w / n, x / n, y / n, z / n))
+        p = np.array((px, py, pz))
+        t = float(d.time)
+        if self._mode == _SERVO and self._cmd_t < t <= self._cmd_t + 2.5 * self._period:
+            dt = t - self._cmd_t
+            self._cmd_lin = (p - self._cmd_pos) / dt
+            if float(q @ self._cmd_quat) < 0.0:
+                q = -q
+            self._cmd_ang = _rotvec_wxyz(q, self._cmd_quat) / dt
+        else:
+            self._cmd_lin = _ZERO3
+            self._cmd_ang = _ZERO3
+        self._cmd_pos, self._cmd_quat, self._cmd_t = p, q, t
+        self._ff_pending = True
+        if self._mode != _SERVO:
+            self._mode = _SERVO
+            self._set_gains(True)
+
+    def speed(self, lin_vel: np.ndarray, ang_vel: np.ndarray) -> None:
+        self._need()
+        lin = np.asarray(lin_vel, dtype=float).reshape(3)
+        ang = np.asarray(ang_vel, dtype=float).reshape(3)
+        if not (np.all(np.isfinite(lin)) and np.all(np.isfinite(ang))):
+            raise InputError("speed: the commanded twist must be finite")
+        if self._mode not in (_SPEED,):
+            self._hold_here()
+        self._mode = _SPEED
+        self._cmd_lin, self._cmd_ang = lin, ang
+
+    def wait_period(self) -> None:
+        m, d = self.model, self._need()
+        if self._fault is not None:
+            # Physics diverged or a fault latched: keep time going so the loop sees the fault
+            # through healthy(), but never step a broken state.
+            d.time += self._period
+            self._step += 1
+            return
+        op = None if isinstance(self.operator, NullOperator) else self.operator
+        hs = self.handle_site
+        xfrc = self._xfrc_h
+        vel6, quat4 = self._hvel6, self._hquat4
+        sxpos, sxmat = d.site_xpos, d.site_xmat
+        for k in range(self.n_sub):
+            if k:
+                mujoco.mj_step1(m, d)
+            else:
+                self._control()
+            if op is not None:
+                mujoco.mju_mat2Quat(quat4, sxmat[hs])
+                mujoco.mj_objectVelocity(m, d, _SITE, hs, vel6, 0)
+                w, x, y, z = quat4.tolist()
+                v = vel6.tolist()
+                try:
+                    f, tau = op.wrench(
+                        d.time, sxpos[hs].copy(), np.array((x, y, z, w)), np.array(v[3:]), np.array(v[:3])
+                    )
+                    xfrc[:3] = f
+                    xfrc[3:] = tau
+                except Exception as exc:  # any operator failure is a fault, not a crash
+                    xfrc[:] = 0.0
+                    self._fault = f"operator model failed: {type(exc).__name__}: {exc}"
+            mujoco.mj_step2(m, d)
+        self._applied[:] = xfrc
+        mujoco.mj_step1(m, d)
+        self._step += 1
+        self._measure()
+        self._check()
+        if self.realtime:
+            self._pace()
+
+    def stop(self) -> None:
+        if self.data is None:
+            return
+        self._set_gains(True)
+        if self._fault is not None:
+            self._mode = _STOP
+            self._cmd_lin = np.zeros(3)
+            self._cmd_ang = np.zeros(3)
+            return
+        self._cmd_pos, self._cmd_quat = self._tcp_pose_wxyz()
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self.tcp_site, self._vel6, 0)
+        self._cmd_lin = self._vel6[3:].copy()
+        self._cmd_ang = self._vel6[:3].copy()
+        self._mode = _STOP
+
+    def close(self) -> None:
+        self.data = None
+
+    # --- optional hooks -------------------------------------------------------------------------
+
+    def begin_episode(self, index: int) -> None:
+        """Reset the operator for repetition ``index``; with ``[sim] reset_on_episode`` go home too."""
+        self._episode = int(index)
+        if self.data is not None and self.ctl.reset_on_episode:
+            self.reset_to_home()
+        self.operator.reset(int(index))
+
+    def ground_truth(self) -> dict[str, np.ndarray | float]:
+        d = self._need()
+        out: dict[str, np.ndarray | float] = dict(self.operator.ground_truth(float(d.time)))
+        out["applied_wrench"] = self._applied.copy()
+        return out
+
+    def healthy(self, now: float | None = None) -> str | None:
+        if self.data is None:
+            return "simulation not started"
+        if self._fault is not None:
+            return self._fault
+        if self.realtime and self._lag > 0.05:
+            return f"simulation {self._lag * 1e3:.0f} ms behind real time"
+        return None
+
+    # --- sim-only extras ------------------------------------------------------------------------
+
+    @property
+    def mode(self) -> str:
+        return self._mode
+
+    def reset_to_home(self) -> None:
+        """Put the arm back at the home configuration at rest (time goes on) and hold there."""
+        m, d = self.model, self._need()
+        d.qpos[:] = self.sm.home_q
+        d.qvel[:] = 0.0
+        d.qacc_warmstart[:] = 0.0
+        d.xfrc_applied[:] = 0.0
+        d.qfrc_applied[:] = 0.0
+        mujoco.mj_forward(m, d)
+        self._hold_here()
+        self._step += 1
+        self._measure()
+
+    def zero_ft(self, samples: int | None = None) -> np.ndarray:
+        """Zero the F/T sensor like a user: average ``samples`` readings now and subtract them.
+
+        The expected reading of the unloaded handle (its weight at the current orientation) is
+        kept, so the result is the bias estimate (sensor frame, force then torque).
+        """
+        d = self._need()
+        n = samples or self.ft.zero_samples
+        noise = self._draw_noise(n).mean(axis=0)
+        raw = np.concatenate([d.sensordata[self.sm.force_adr : self.sm.force_adr + 3],
+                              d.sensordata[self.sm.torque_adr : self.sm.torque_adr + 3]])
+        self._bias_est = raw + self._bias + noise - self._expected_unloaded()
+        self._offset = (self._bias - self._bias_est).tolist()
+        return self._bias_est.copy()
+
+    @property
+    def ft_bias(self) -> np.ndarray:
+        """The sensor's true bias of this run (sensor frame) — only the simulation knows it."""
+        return self._bias.copy()
+
+    # --- internals ------------------------------------------------------------------------------
+
+    def _need(self) -> mujoco.MjData:
+        if self.data is None:
+            raise DeviceError("the simulated arm is not started", hint="call start() or use it as a context manager")
+        return self.data
+
+    def _gains_from_inertia(self) -> None:
+        m, d = self.model, self._need()
+        full = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, full)
+        diag = np.diag(full)[: m.nu]
+        w, z = self.ctl.servo_omega, self.ctl.servo_zeta
+        self._kp = diag * w * w
+        self._kv = 2.0 * z * diag * w
+        self._ff_gain = self._kv / self._kp
+        self._ff_gain_t = tuple(self._ff_gain.tolist())
+
+    def _set_gains(self, servo: bool) -> None:
+        m = self.model
+        if servo:
+            m.actuator_gainprm[:, 0] = self._kp
+            m.actuator_biasprm[:, 1] = -self._kp
+            m.actuator_biasprm[:, 2] = -self._kv
+        else:
+            m.actuator_gainprm[:, 0] = 0.0
+            m.actuator_biasprm[:, 1] = 0.0
+            m.actuator_biasprm[:, 2] = 0.0
+        if self.data is not None:
+            self.data.qfrc_applied[:] = 0.0
+
+    def _tcp_pose_wxyz(self) -> tuple[np.ndarray, np.ndarray]:
+        d = self._need()
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, d.site_xmat[self.tcp_site])
+        return d.site_xpos[self.tcp_site].copy(), q
+
+    def _hold_here(self) -> None:
+        self._pinv_age = 0
+        self._cmd_pos, self._cmd_quat = self._tcp_pose_wxyz()
+        self._cmd_lin = np.zeros(3)
+        self._cmd_ang = np.zeros(3)
+        self._cmd_t = -np.inf
+        self._ff_pending = False
+        self._mode = _SERVO
+        self._set_gains(True)
+
+    def _control(self) -> None:
+        """Once per period, after ``mj_step1``: joint targets and feed-forward for the mode."""
+        m, d = self.model, self._need()
+        mode = self._mode
+        jac = self._jac
+        if mode == _TEACH:
+            mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.tcp_site)
+            v = jac @ d.qvel
+            v *= self._teach_d
+            d.qfrc_applied[:] = -(jac.T @ v)
+            return
+        per = self._period
+        if mode == _SERVO:
+            if self._ff_pending:
+                lin, ang = self._cmd_lin, self._cmd_ang
+                self._ff_pending = False
+            else:
+                lin = ang = _ZERO3
+        else:
+            if mode == _STOP:
+                self._cmd_lin = _decay(self._cmd_lin, self.ctl.stop_decel_lin * per)
+                self._cmd_ang = _decay(self._cmd_ang, self.ctl.stop_decel_ang * per)
+            lin, ang = self._cmd_lin, self._cmd_ang
+            self._cmd_pos = self._cmd_pos + lin * per
+            self._cmd_quat = _integrate_wxyz(self._cmd_quat, ang, per)
+        # The DLS pseudo-inverse J^T (J J^T + l^2 I)^-1 changes little in a few ms: refresh it
+        # every ``_PINV_EVERY`` periods (it only maps small errors and the feed-forward).
+        if self._pinv_age <= 0:
+            mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.tcp_site)
+            a = jac @ jac.T
+            a.flat[::7] += self.ctl.ik_damping**2
+            self._pinv = jac.T @ np.linalg.inv(a)
+            self._pinv_age = _PINV_EVERY
+        self._pinv_age -= 1
+        # Pose error [p* - p; rotvec(q* conj(q))] (world frame) in scalar arithmetic.
+        cur = self._quat4
+        mujoco.mju_mat2Quat(cur, d.site_xmat[self.tcp_site])
+        bw, bx, by, bz = cur.tolist()
+        aw, ax, ay, az = self._cmd_quat.tolist()
+        # q* conj(q): conj(q) = (bw, -bx, -by, -bz)
+        dw = aw * bw + ax * bx + ay * by + az * bz
+        dx = -aw * bx + ax * bw - ay * bz + az * by
+        dy = -aw * by + ay * bw - az * bx + ax * bz
+        dz = -aw * bz + az * bw - ax * by + ay * bx
+        if dw < 0.0:
+            dw, dx, dy, dz = -dw, -dx, -dy, -dz
+        sn = math.sqrt(dx * dx + dy * dy + dz * dz)
+        k = 2.0 * math.atan2(sn, dw) / sn if sn > 1e-12 else 2.0
+        cx, cy, cz = d.site_xpos[self.tcp_site].tolist()
+        gx, gy, gz = self._cmd_pos.tolist()
+        lx, ly, lz = lin.tolist()
+        wx, wy, wz = ang.tolist()
+        rhs = self._rhs
+        rhs[:] = ((gx - cx, lx), (gy - cy, ly), (gz - cz, lz), (k * dx, wx), (k * dy, wy), (k * dz, wz))
+        sol = (self._pinv @ rhs).tolist()
+        q = d.qpos.tolist()
+        lim, ffg = self._limits, self._ff_gain_t
+        # The velocity feed-forward rides in the target so the torque limit clips the total:
+        # kp (q* + kv/kp qd* - q) - kv qd = kp (q* - q) + kv (qd* - qd).
+        out = []
+        for j in range(self._nu):
+            lo, hi = lim[j]
+            t = q[j] + sol[j][0]
+            t = lo if t < lo else hi if t > hi else t
+            out.append(t + ffg[j] * sol[j][1])
+        d.ctrl[:] = out
+
+    def _expected_unloaded(self) -> np.ndarray:
+        """Sensor-frame reading of the handle's weight alone (parent-on-handle force, torque at the site)."""
+        d = self._need()
+        rot = d.site_xmat[self.ft_site].reshape(3, 3)
+        weight = np.array([0.0, 0.0, -_G * self.handle_mass])
+        f_w = -weight
+        tau_w = -np.cross(rot @ self._r_local, weight)
+        return np.concatenate([rot.T @ f_w, rot.T @ tau_w])
+
+    def _refill_noise(self) -> None:
+        sd = np.array([self.ft.noise_force_sd] * 3 + [self.ft.noise_torque_sd] * 3)
+        self._noise = self._rng.standard_normal((4096, 6)) * sd
+        self._noise_rows = self._noise.tolist()
+        self._noise_i = 0
+
+    def _draw_noise(self, n: int) -> np.ndarray:
+        out = np.empty((n, 6))
+        k = 0
+        while k < n:
+            if self._noise_i >= self._noise.shape[0]:
+                self._refill_noise()
+            take = min(n - k, self._noise.shape[0] - self._noise_i)
+            out[k : k + take] = self._noise[self._noise_i : self._noise_i + take]
+            self._noise_i += take
+            k += take
+        return out
+
+    def _measure(self) -> None:
+        """The F/T reading of this period as the operator's wrench at the grip point, base frame.
+
+        The sensor gives the force/torque of the object on the handle (sensor frame, about the
+        sensor site); statics of the handle body give the operator's part:
+        ``F_op = -R f - m_h g`` and ``tau_op = -R tau + r x (R f)`` with ``r`` from sensor to grip.
+        Scalar arithmetic: numpy on 3-vectors costs ~1 µs a call (ANCHORS.md).
+        """
+        d = self._need()
+        if self._noise_i >= len(self._noise_rows):
+            self._refill_noise()
+        n = self._noise_rows[self._noise_i]
+        self._noise_i += 1
+        fa, ta = self.sm.force_adr, self.sm.torque_adr
+        s = d.sensordata.tolist()
+        o = self._offset
+        fx, fy, fz = s[fa] + o[0] + n[0], s[fa + 1] + o[1] + n[1], s[fa + 2] + o[2] + n[2]
+        tx, ty, tz = s[ta] + o[3] + n[3], s[ta + 1] + o[4] + n[4], s[ta + 2] + o[5] + n[5]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = d.site_xmat[self.ft_site].tolist()
+        px = r00 * fx + r01 * fy + r02 * fz
+        py = r10 * fx + r11 * fy + r12 * fz
+        pz = r20 * fx + r21 * fy + r22 * fz
+        qx = r00 * tx + r01 * ty + r02 * tz
+        qy = r10 * tx + r11 * ty + r12 * tz
+        qz = r20 * tx + r21 * ty + r22 * tz
+        lx, ly, lz = self._r_local_t
+        rx = r00 * lx + r01 * ly + r02 * lz
+        ry = r10 * lx + r11 * ly + r12 * lz
+        rz = r20 * lx + r21 * ly + r22 * lz
+        self._wrench[:] = (
+            -px,
+            -py,
+            -pz + _G * self.handle_mass,
+            -qx + ry * pz - rz * py,
+            -qy + rz * px - rx * pz,
+            -qz + rx * py - ry * px,
+        )
+
+    def _check(self) -> None:
+        """Faults the loop must stop on (read by :meth:`healthy`); scalar, once per period."""
+        d = self._need()
+        qv = d.qvel.tolist()
+        q = d.qpos.tolist()
+        if not (math.isfinite(sum(qv)) and math.isfinite(sum(q))):
+            self._fault = "physics diverged (NaN in the joint state)"
+            return
+        a = self._applied.tolist()
+        if not math.isfinite(sum(a)):
+            self._fault = "operator model returned a non-finite wrench"
+            return
+        vmax = self.ctl.max_joint_speed
+        lim = self._limits
+        for j in range(self._nu):
+            if qv[j] > vmax or qv[j] < -vmax:
+                self._fault = f"joint {JOINT_NAMES[j]} speed {abs(qv[j]):.2f} rad/s exceeds {vmax:.2f} rad/s"
+                return
+            lo, hi = lim[j]
+            if q[j] < lo + 1e-3 or q[j] > hi - 1e-3:
+                self._fault = f"joint {JOINT_NAMES[j]} at its limit ({q[j]:.3f} rad)"
+                return
+        self._checks += 1
+        if self._checks % 50 == 0 and d.warning[_BADQACC].number > 0:
+            self._fault = "physics unstable (MuJoCo reported a bad acceleration)"
+            return
+        af = d.actuator_force.tolist()
+        if any(abs(f) >= tl for f, tl in zip(af, _SAT, strict=False)):
+            self._saturated_steps += 1
+            if self._saturated_steps * self._period > 0.1:
+                j = max(range(self._nu), key=lambda k: abs(af[k]) / TORQUE_LIMIT[k])
+                self._fault = f"joint {JOINT_NAMES[j]} torque at its limit for over 0.1 s"
+        else:
+            self._saturated_steps = 0
+
+    def _pace(self) -> None:
+        d = self._need()
+        target = self._wall0 + (float(d.time) - self._t0)
+        now = time.perf_counter()
+        self._lag = max(0.0, now - target)
+        if target - now > 0.0004:
+            time.sleep(target - now - 0.0002)
+        while time.perf_counter() < target:
+            pass
+
+    def info(self) -> dict[str, Any]:
+        """Model facts for reports: task, TCP site, timestep, substeps, gains."""
+        return {
+            "task": self.task.name,
+            "tcp": self.task.tcp,
+            "timestep": float(self.model.opt.timestep),
+            "substeps": self.n_sub,
+            "kp": self._kp.tolist(),
+            "kv": self._kv.tolist(),
+        }
+
+
+_ZERO3 = np.zeros(3)
+_SITE = int(mujoco.mjtObj.mjOBJ_SITE)
+_PINV_EVERY = 8
+_SAT = tuple(0.999 * t for t in TORQUE_LIMIT)
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+def _rotvec_wxyz(q_to: np.ndarray, q_from: np.ndarray) -> np.ndarray:
+    """World-frame rotation vector taking ``q_from`` to ``q_to`` (wxyz), shortest way."""
+    neg = np.empty(4)
+    mujoco.mju_negQuat(neg, q_from)
+    dq = np.empty(4)
+    mujoco.mju_mulQuat(dq, q_to, neg)
+    if dq[0] < 0.0:
+        dq = -dq
+    out = np.empty(3)
+    mujoco.mju_quat2Vel(out, dq, 1.0)
+    return out
+
+
+def _integrate_wxyz(q: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
+    """``exp(w dt) * q`` for a world-frame angular velocity ``w`` (rad/s)."""
+    ang = math.sqrt(float(w @ w)) * dt
+    if ang < 1e-15:
+        return q
+    s = math.sin(0.5 * ang) / (ang / dt)
+    dq = np.array([math.cos(0.5 * ang), w[0] * s, w[1] * s, w[2] * s])
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, dq, q)
+    return out / math.sqrt(float(out @ out))
+
+
+def _decay(v: np.ndarray, dv: float) -> np.ndarray:
+    n = math.sqrt(float(v @ v))
+    if n <= dv:
+        return np.zeros(3)
+    return v * ((n - dv) / n)

@@ -1,0 +1,436 @@
+"""The MuJoCo model: a UR5e-like arm written from UR's published DH parameters, plus a task tool.
+
+Kinematics follow the standard DH convention ``T_i = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`` with UR's
+UR5e values (d1 0.1625, a2 -0.425, a3 -0.3922, d4 0.1333, d5 0.0997, d6 0.0996; alpha 90°, 0, 0,
+90°, -90°, 0). Each MJCF body *i* carries joint *i* about its local z axis and places body *i+1* at
+``Tz(d_i) Tx(a_i) Rx(alpha_i)``. Masses (3.761, 8.058, 2.846, 1.37, 1.3, 0.365 kg) and centres of
+mass are UR's published dynamics values; the inertias are cylinder approximations of each link
+(UR does not publish them). Joint limits: ±2π, elbow ±π. Torque limits 150 N·m (base, shoulder,
+elbow) and 28 N·m (wrists), as UR specifies for the UR5e.
+
+The tool is chosen by ``[task] name``:
+
+- ``curtain-wall`` (seed 000, Sec. 4): a steel plate 0.8 m × 0.8 m, 5 kg, mounted at its centre
+  under the flange; the operator's handle on its far edge (+x of the tool), with a 6-axis F/T
+  sensor (MuJoCo ``force`` + ``torque`` sensors on a site of the handle body) between handle and
+  plate.
+- ``rod`` (seed 001, Fig. 3): a 1 m steel rod gripped at one end, the handle (and sensor) near the
+  other end; static grooves at the start and at the end (clearance a few mm) and an obstacle
+  between them.
+- ``slots`` (seed 002, Fig. 1): a small part (the "copper ring") under the flange, held by the person
+  at the part itself for kinesthetic teaching (grip point = ``tool`` site), and a table with four
+  pockets at ``[task] slots`` (the part's bottom centre when seated).
+
+Only the tool collides, and only with the static task geometry (tool ``contype=1``, fixtures
+``conaffinity=1``, arm links neither), which keeps contact detection cheap.
+
+Sites every tool has: ``handle`` (the operator's grip point; the handle body's centre of mass, so
+``xfrc_applied`` acts there), ``ft`` (the sensor frame, between handle and object), ``tool`` (the
+object's reference point: plate centre, rod centre, bottom of the part) and ``flange``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from hrc_cli.errors import InputError
+from hrc_cli.io.profiles import Profile, Section
+
+TASKS = ("curtain-wall", "rod", "slots")
+
+#: UR5e DH parameters (m, rad), UR's published table.
+DH_D = (0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996)
+DH_A = (0.0, -0.425, -0.3922, 0.0, 0.0, 0.0)
+DH_ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
+#: Link masses (kg) and centres of mass in DH frame i (m), UR's published dynamics table.
+LINK_MASS = (3.761, 8.058, 2.846, 1.37, 1.3, 0.365)
+LINK_COM = (
+    (0.0, -0.02561, 0.00193),
+    (0.2125, 0.0, 0.11336),
+    (0.15, 0.0, 0.0265),
+    (0.0, -0.0018, 0.01634),
+    (0.0, 0.0018, 0.01634),
+    (0.0, 0.0, -0.001159),
+)
+#: Cylinder approximation of each link (radius, length, long axis in the MJCF body frame).
+LINK_SHAPE = ((0.06, 0.15, 2), (0.06, 0.425, 0), (0.05, 0.392, 0), (0.045, 0.12, 2), (0.045, 0.12, 2), (0.04, 0.04, 2))
+JOINT_NAMES = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
+JOINT_LIMIT = (2 * math.pi, 2 * math.pi, math.pi, 2 * math.pi, 2 * math.pi, 2 * math.pi)
+TORQUE_LIMIT = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
+#: Tool pointing down, tool x along base +x: a rotation of pi about x, ``(x, y, z, w)``.
+DOWN_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
+
+_DEFAULTS: dict[str, object] = {
+    # curtain-wall (seed 000): plate centre start, plate 0.8 x 0.8 m, 5 kg steel
+    "panel_start": [0.50, -0.25, 0.30],
+    "panel_size": [0.8, 0.8],
+    "panel_thickness": 0.004,
+    "panel_mass": 5.0,
+    "panel_standoff": 0.05,
+    # rod (seed 001): the rod centre rests in the start groove
+    "rod_length": 1.0,
+    "rod_diameter": 0.02,
+    "rod_mass": 2.4,
+    "rod_grip_offset": 0.05,
+    "rod_standoff": 0.08,
+    "groove_start": [0.75, -0.35, 0.10],
+    "groove_end": [0.75, 0.35, 0.10],
+    "groove_length": 0.40,
+    "groove_clearance": 0.004,
+    "groove_depth": 0.03,
+    "obstacle_center": [0.75, 0.0, 0.10],
+    "obstacle_size": [0.50, 0.08, 0.20],
+    # slots (seed 002): four pockets on a table; slot position = where the inserted part's bottom rests
+    "slots": [[0.55, -0.18, 0.05], [0.55, -0.06, 0.05], [0.55, 0.06, 0.05], [0.55, 0.18, 0.05]],
+    "slots_start": [0.30, 0.0, 0.20],
+    "table_height": 0.05,
+    "slot_depth": 0.03,
+    "part_diameter": 0.03,
+    "part_height": 0.02,
+    "part_mass": 0.2,
+    "slot_clearance": 0.004,
+    # every task
+    "handle_mass": 0.1,
+    "handle_offset": 0.06,
+}
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """The task's tool and fixtures, read from ``[task]`` (m, kg; positions in the base frame)."""
+
+    name: str
+    start_pos: np.ndarray      # where the ``tool`` site starts (m)
+    start_quat: np.ndarray     # tool orientation at the start, (x, y, z, w)
+    tcp: str                   # which site ArmState reports: handle | tool | flange
+    values: dict[str, object] = field(default_factory=dict)
+
+    def f(self, key: str) -> float:
+        return float(self.values[key])  # type: ignore[arg-type]
+
+    def v(self, key: str) -> np.ndarray:
+        return np.asarray(self.values[key], dtype=float)
+
+
+def task_from_profile(profile: Profile, task: str | None = None) -> TaskSpec:
+    """Read ``[task]`` (``name``, ``tcp`` and the task's geometry keys; every key has a default).
+
+    ``task`` overrides ``[task] name``. Errors name the file and the key.
+    """
+    s = profile.section("task")
+    name = task if task is not None else s.str("name", "curtain-wall", choices=TASKS)
+    if name not in TASKS:
+        raise InputError(f"unknown task {name!r}", hint=f"choose one of: {', '.join(TASKS)}")
+    tcp = s.str("tcp", "handle", choices=("handle", "tool", "flange"))
+    values: dict[str, object] = {}
+    for key, default in _DEFAULTS.items():
+        if key == "slots":
+            values[key] = _slots(s, default)
+        elif isinstance(default, list):
+            values[key] = s.vector(key, len(default), default).tolist()
+        else:
+            values[key] = s.float(key, default, min=0.0)
+    for key in ("panel_mass", "rod_mass", "part_mass", "handle_mass", "rod_length", "rod_diameter"):
+        if float(values[key]) <= 0.0:  # type: ignore[arg-type]
+            raise s.error(key, "must be > 0")
+    start_key = {"curtain-wall": "panel_start", "rod": "groove_start", "slots": "slots_start"}[name]
+    start = np.asarray(values[start_key], dtype=float)
+    quat = s.vector("start_quat", 4, DOWN_QUAT.tolist())
+    if np.linalg.norm(quat) < 1e-9:
+        raise s.error("start_quat", "must be a non-zero quaternion (x, y, z, w)")
+    return TaskSpec(name=name, start_pos=start, start_quat=quat / np.linalg.norm(quat), tcp=tcp, values=values)
+
+
+def _slots(s: Section, default: object) -> list[list[float]]:
+    if not s.has("slots"):
+        return [list(map(float, p)) for p in default]  # type: ignore[union-attr]
+    try:
+        arr = np.asarray(s.list("slots"), dtype=float)
+    except (TypeError, ValueError):
+        raise s.error("slots", "expected a list of [x, y, z] positions") from None
+    if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] < 1 or not np.all(np.isfinite(arr)):
+        raise s.error("slots", "expected a list of finite [x, y, z] positions")
+    return arr.tolist()
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """``[sim]``: physics timestep (s), joint damping (N·m·s/rad) and armature (kg·m²)."""
+
+    timestep: float = 0.001
+    joint_damping: float = 0.5
+    armature: float = 0.1
+
+    @classmethod
+    def from_profile(cls, profile: Profile) -> SimParams:
+        s = profile.section("sim")
+        d = cls()
+        return cls(
+            timestep=s.float("timestep", d.timestep, min=1e-5, max=0.01),
+            joint_damping=s.float("joint_damping", d.joint_damping, min=0.0),
+            armature=s.float("armature", d.armature, min=0.0),
+        )
+
+
+# --- MJCF text --------------------------------------------------------------------------------------
+
+
+def _fmt(v: object) -> str:
+    return " ".join(f"{float(x):.9g}" for x in np.ravel(np.asarray(v, dtype=float)))
+
+
+def _rx_quat(alpha: float) -> tuple[float, float, float, float]:
+    """MuJoCo (w, x, y, z) quaternion of a rotation by ``alpha`` about x."""
+    return (math.cos(alpha / 2), math.sin(alpha / 2), 0.0, 0.0)
+
+
+def _rx(alpha: float, v: tuple[float, float, float]) -> tuple[float, float, float]:
+    c, s = math.cos(alpha), math.sin(alpha)
+    return (v[0], c * v[1] - s * v[2], s * v[1] + c * v[2])
+
+
+def _cyl_inertia(m: float, r: float, length: float, axis: int) -> list[float]:
+    along = 0.5 * m * r * r
+    across = m * (3 * r * r + length * length) / 12.0
+    out = [across, across, across]
+    out[axis] = along
+    return out
+
+
+def _box_inertia(m: float, half: np.ndarray) -> list[float]:
+    sx, sy, sz = 2 * half
+    return [m * (sy * sy + sz * sz) / 12, m * (sx * sx + sz * sz) / 12, m * (sx * sx + sy * sy) / 12]
+
+
+def _arm_bodies(tool_xml: str) -> str:
+    """Nested bodies of the arm; body i+1 sits at Tz(d_i) Tx(a_i) Rx(alpha_i) in body i (DH)."""
+    out: list[str] = []
+    for i in range(6):
+        d, a, alpha = DH_D[i], DH_A[i], DH_ALPHA[i]
+        com_dh = LINK_COM[i]
+        com = np.add((a, 0.0, d), _rx(alpha, com_dh))
+        r, length, axis = LINK_SHAPE[i]
+        inertia = _cyl_inertia(LINK_MASS[i], r, length, axis)
+        if i == 0:
+            pos, quat = (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)
+        else:
+            pd, pa, palpha = DH_D[i - 1], DH_A[i - 1], DH_ALPHA[i - 1]
+            pos, quat = (pa, 0.0, pd), _rx_quat(palpha)
+        lim = JOINT_LIMIT[i]
+        # Visual capsule from the joint to the next joint (no collisions on the arm).
+        seg = f'<geom type="capsule" fromto="0 0 0 {_fmt((a, 0.0, d))}" size="{r:.3f}" rgba="0.6 0.65 0.7 1"/>' if (
+            abs(a) + abs(d) > 1e-9
+        ) else ""
+        out.append(
+            f'<body name="link{i + 1}" pos="{_fmt(pos)}" quat="{_fmt(quat)}" gravcomp="1">'
+            f'<joint name="{JOINT_NAMES[i]}" axis="0 0 1" range="{-lim:.9g} {lim:.9g}"/>'
+            f'<inertial pos="{_fmt(com)}" mass="{LINK_MASS[i]}" diaginertia="{_fmt(inertia)}"/>{seg}'
+        )
+    flange = f'<site name="flange" pos="0 0 {DH_D[5]:.9g}" size="0.01"/>'
+    tool = f'<body name="tool_mount" pos="0 0 {DH_D[5]:.9g}" gravcomp="1">{tool_xml}</body>'
+    return "".join(out) + flange + tool + "</body>" * 6
+
+
+def _handle_xml(origin: np.ndarray, direction: np.ndarray, offset: float, mass: float) -> str:
+    """Handle body welded to the object: sensor site at its origin, grip (and COM) ``offset`` along ``direction``."""
+    grip = direction * offset
+    inertia = _cyl_inertia(mass, 0.015, 0.12, 1)
+    return (
+        f'<body name="handle" pos="{_fmt(origin)}" gravcomp="1">'
+        f'<inertial pos="{_fmt(grip)}" mass="{mass:.9g}" diaginertia="{_fmt(inertia)}"/>'
+        f'<geom type="capsule" fromto="0 0 0 {_fmt(grip)}" size="0.012" rgba="0.1 0.1 0.1 1"/>'
+        f'<geom type="capsule" fromto="{_fmt(grip + np.array([0.0, -0.06, 0.0]))} {_fmt(grip + np.array([0.0, 0.06, 0.0]))}" size="0.015" rgba="0.1 0.1 0.1 1"/>'
+        f'<site name="ft" pos="0 0 0" size="0.02" rgba="1 0.5 0 1"/>'
+        f'<site name="handle" pos="{_fmt(grip)}" size="0.01"/>'
+        "</body>"
+    )
+
+
+def _tool_xml(task: TaskSpec) -> tuple[str, str]:
+    """(tool bodies inside the flange mount, static fixtures in the world) for the task."""
+    hm, ho = task.f("handle_mass"), task.f("handle_offset")
+    x = np.array([1.0, 0.0, 0.0])
+    if task.name == "curtain-wall":
+        sx, sy = task.v("panel_size") / 2
+        t, m, off = task.f("panel_thickness"), task.f("panel_mass"), task.f("panel_standoff")
+        half = np.array([sx, sy, t / 2])
+        centre = np.array([0.0, 0.0, off + t / 2])
+        tool = (
+            f'<geom type="cylinder" fromto="0 0 0 0 0 {off:.9g}" size="0.03" rgba="0.3 0.3 0.3 1"/>'
+            f'<body name="object" pos="{_fmt(centre)}" gravcomp="1">'
+            f'<inertial pos="0 0 0" mass="{m:.9g}" diaginertia="{_fmt(_box_inertia(m, half))}"/>'
+            f'<geom type="box" size="{_fmt(half)}" rgba="0.7 0.75 0.8 1"/>'
+            f'<site name="tool" pos="0 0 0" size="0.01"/>'
+            f"{_handle_xml(np.array([sx, 0.0, 0.0]), x, ho, hm)}"
+            "</body>"
+        )
+        return tool, ""
+    if task.name == "rod":
+        length, r = task.f("rod_length"), task.f("rod_diameter") / 2
+        m, grip, off = task.f("rod_mass"), task.f("rod_grip_offset"), task.f("rod_standoff")
+        centre = np.array([length / 2 - grip, 0.0, off])
+        handle_origin = np.array([length / 2 - 0.05 - ho, 0.0, 0.0])
+        tool = (
+            f'<geom type="cylinder" fromto="0 0 0 0 0 {off:.9g}" size="0.03" rgba="0.3 0.3 0.3 1"/>'
+            f'<body name="object" pos="{_fmt(centre)}" gravcomp="1">'
+            f'<inertial pos="0 0 0" mass="{m:.9g}" diaginertia="{_fmt(_cyl_inertia(m, r, length, 0))}"/>'
+            f'<geom type="capsule" fromto="{-length / 2 + r:.9g} 0 0 {length / 2 - r:.9g} 0 0" size="{r:.9g}"'
+            ' contype="1" conaffinity="0" condim="3" friction="0.4 0.005 0.0001" rgba="0.75 0.6 0.4 1"/>'
+            f'<site name="tool" pos="0 0 0" size="0.01"/>'
+            f"{_handle_xml(handle_origin, x, ho, hm)}"
+            "</body>"
+        )
+        return tool, _rod_fixtures(task, r)
+    # slots
+    pr, ph, m = task.f("part_diameter") / 2, task.f("part_height"), task.f("part_mass")
+    stem = 0.10
+    tool = (
+        f'<geom type="cylinder" fromto="0 0 0 0 0 {stem:.9g}" size="0.01" rgba="0.3 0.3 0.3 1"/>'
+        f'<body name="object" pos="0 0 {stem + ph / 2:.9g}" gravcomp="1">'
+        f'<inertial pos="0 0 0" mass="{m:.9g}" diaginertia="{_fmt(_cyl_inertia(m, pr, ph, 2))}"/>'
+        f'<geom type="cylinder" size="{pr:.9g} {ph / 2:.9g}" contype="1" conaffinity="0" condim="3"'
+        ' rgba="0.8 0.5 0.2 1"/>'
+        f'<site name="tool" pos="0 0 {ph / 2:.9g}" size="0.005"/>'
+        "</body>"
+        # The person guides the part holder itself: the grip point is the part's reference point.
+        f"{_handle_xml(np.array([0.0, 0.0, stem + ph - ho]), np.array([0.0, 0.0, 1.0]), ho, hm)}"
+    )
+    return tool, _slot_fixtures(task, pr)
+
+
+def _fixture(name: str, centre: np.ndarray, half: np.ndarray, rgba: str = "0.55 0.45 0.35 1") -> str:
+    return (
+        f'<geom name="{name}" type="box" pos="{_fmt(centre)}" size="{_fmt(half)}" contype="0" conaffinity="1"'
+        f' condim="3" rgba="{rgba}"/>'
+    )
+
+
+def groove_walls(task: TaskSpec, centre: np.ndarray, r: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(centre, half size) of the floor block and two walls of a groove seating the rod axis at ``centre``."""
+    gl, cl, depth = task.f("groove_length"), task.f("groove_clearance"), task.f("groove_depth")
+    wall = 0.01
+    floor_top = centre[2] - r
+    floor = (np.array([centre[0], centre[1], floor_top / 2]), np.array([gl / 2, r + cl / 2 + wall, floor_top / 2]))
+    y_off = r + cl / 2 + wall / 2
+    zc = floor_top + depth / 2
+    walls = [(np.array([centre[0], centre[1] + sgn * y_off, zc]), np.array([gl / 2, wall / 2, depth / 2])) for sgn in (-1, 1)]
+    return [floor, *walls]
+
+
+def _rod_fixtures(task: TaskSpec, r: float) -> str:
+    parts = []
+    for tag in ("groove_start", "groove_end"):
+        for k, (c, h) in enumerate(groove_walls(task, task.v(tag), r)):
+            parts.append(_fixture(f"{tag}_{k}", c, h))
+    oc, osz = task.v("obstacle_center"), task.v("obstacle_size") / 2
+    parts.append(_fixture("obstacle", oc, osz, "0.8 0.2 0.2 1"))
+    return "".join(parts)
+
+
+def slot_walls(task: TaskSpec, slot: np.ndarray, pr: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(centre, half size) of the four walls of the pocket in which the part sits at ``slot``.
+
+    ``slot`` is where the part's bottom centre (the ``tool`` site) rests when inserted; the walls
+    rise ``slot_depth`` above it with ``slot_clearance`` of play around the part.
+    """
+    inner = pr + task.f("slot_clearance") / 2
+    wall = 0.01
+    h = task.f("slot_depth")
+    c = np.array([slot[0], slot[1], slot[2] + h / 2])
+    off = inner + wall / 2
+    span = inner + wall
+    return [
+        (c + np.array([off, 0.0, 0.0]), np.array([wall / 2, span, h / 2])),
+        (c + np.array([-off, 0.0, 0.0]), np.array([wall / 2, span, h / 2])),
+        (c + np.array([0.0, off, 0.0]), np.array([inner, wall / 2, h / 2])),
+        (c + np.array([0.0, -off, 0.0]), np.array([inner, wall / 2, h / 2])),
+    ]
+
+
+def _slot_fixtures(task: TaskSpec, pr: float) -> str:
+    slots = task.v("slots")
+    table = task.f("table_height")
+    lo, hi = slots[:, :2].min(axis=0) - 0.15, slots[:, :2].max(axis=0) + 0.15
+    centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, table / 2])
+    half = np.array([(hi[0] - lo[0]) / 2, (hi[1] - lo[1]) / 2, max(table / 2, 0.001)])
+    parts = [_fixture("table", centre, half, "0.5 0.5 0.45 1")]
+    for i, slot in enumerate(slots):
+        for k, (c, h) in enumerate(slot_walls(task, slot, pr)):
+            parts.append(_fixture(f"slot{i + 1}_{k}", c, h, "0.7 0.5 0.2 1"))
+    return "".join(parts)
+
+
+def build_mjcf(task: TaskSpec, sim: SimParams) -> str:
+    """The MJCF text of the arm with the task's tool and fixtures."""
+    tool, fixtures = _tool_xml(task)
+    actuators = "".join(
+        f'<general name="{j}" joint="{j}" gaintype="fixed" biastype="affine" gainprm="0" biasprm="0 0 0"'
+        f' forcerange="{-tl:.9g} {tl:.9g}"/>'
+        for j, tl in zip(JOINT_NAMES, TORQUE_LIMIT, strict=True)
+    )
+    return (
+        '<mujoco model="ur5e_like">'
+        '<compiler angle="radian" autolimits="true"/>'
+        f'<option timestep="{sim.timestep:.9g}" integrator="implicitfast" gravity="0 0 -9.81"/>'
+        f'<default><joint damping="{sim.joint_damping:.9g}" armature="{sim.armature:.9g}"/>'
+        '<geom contype="0" conaffinity="0" density="0"/></default>'
+        '<worldbody>'
+        '<geom name="floor" type="plane" size="2 2 0.01" rgba="0.85 0.85 0.85 1"/>'
+        '<geom type="cylinder" fromto="0 0 0 0 0 0.08" size="0.075" rgba="0.3 0.3 0.35 1"/>'
+        f"{fixtures}{_arm_bodies(tool)}"
+        "</worldbody>"
+        f"<actuator>{actuators}</actuator>"
+        '<sensor><force name="ft_force" site="ft"/><torque name="ft_torque" site="ft"/></sensor>'
+        "</mujoco>"
+    )
+
+
+@dataclass
+class SimModel:
+    """A compiled model and the ids the driver needs."""
+
+    model: mujoco.MjModel
+    task: TaskSpec
+    sim: SimParams
+    home_q: np.ndarray
+    site: dict[str, int]
+    handle_body: int
+    force_adr: int
+    torque_adr: int
+    xml: str
+
+
+def compile_model(task: TaskSpec, sim: SimParams) -> SimModel:
+    """Compile the MJCF and solve the home configuration (IK of the ``tool`` site to the task start)."""
+    from hrc_cli.drivers.sim.kinematics import solve_home
+
+    xml = build_mjcf(task, sim)
+    try:
+        model = mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:  # a geometry value the compiler rejects
+        raise InputError(f"the [task] geometry does not compile: {exc}") from None
+    site = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in ("handle", "ft", "tool", "flange")}
+    handle_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "handle")
+    fs = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")
+    ts = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")
+    home_q = solve_home(model, site["tool"], task.start_pos, task.start_quat)
+    return SimModel(
+        model=model,
+        task=task,
+        sim=sim,
+        home_q=home_q,
+        site=site,
+        handle_body=handle_body,
+        force_adr=int(model.sensor_adr[fs]),
+        torque_adr=int(model.sensor_adr[ts]),
+        xml=xml,
+    )
+
+
+def load_model(profile: Profile, task: str | None = None) -> SimModel:
+    """Build the model for the profile's (or the given) task."""
+    return compile_model(task_from_profile(profile, task), SimParams.from_profile(profile))
