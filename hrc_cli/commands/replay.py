@@ -1,9 +1,84 @@
-"""Placeholder until the owning issue lands its command(s)."""
+"""`hrc replay`: execute a skill on the arm through the common control loop and record it."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from hrc_cli.commands.common import (
+    DriverOpt,
+    FtOpt,
+    HostOpt,
+    JsonOpt,
+    ProfileOpt,
+    SeedOpt,
+    existing_file,
+    parse_vector,
+)
+from hrc_cli.control.runs import replay_run
+from hrc_cli.errors import HrcError, InputError, SafetyStop
+from hrc_cli.io.profiles import load_profile
+from hrc_cli.ui import Ui
+
+
+def replay(
+    skill: Annotated[Path, typer.Argument(help="Skill file (JSON) written by `hrc fit`.")],
+    driver: DriverOpt = "sim",
+    profile: ProfileOpt = None,
+    start: Annotated[str | None, typer.Option("--start", help="New start position X,Y,Z (m) [default: the demo's].")] = None,
+    goal: Annotated[str | None, typer.Option("--goal", help="New goal position X,Y,Z (m) [default: the demo's].")] = None,
+    tau: Annotated[float | None, typer.Option("--tau", help="Duration (s) of the motion [default: the demo's].")] = None,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Recording to write (.mcap).")] = None,
+    seed: SeedOpt = 0,
+    realtime: Annotated[bool, typer.Option("--realtime", help="Pace the simulation at wall-clock speed.")] = False,
+    host: HostOpt = None,
+    ft: FtOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Replay: the robot leads (servo mode) along the skill; prints tracking error (m) and loop step time (µs).
+
+    The arm first moves to the start pose (minimum-jerk, not recorded). In the sim the operator's
+    hand rests lightly on the handle.
+
+    Example: hrc replay skills/curtain-wall.json --driver sim --goal 0.2,-0.6,0.5 --tau 5 -o recordings/replay.mcap
+    """
+    existing_file(skill, "skill file")
+    if out is not None and out.suffix != ".mcap":
+        raise InputError(f"--out must name a .mcap file, got {out}")
+    start_v, goal_v = parse_vector(start, 3, "--start"), parse_vector(goal, 3, "--goal")
+    ui = Ui(json_mode=json_out)
+    prof = load_profile(profile)
+    with ui.progress("replaying", total=100) as advance:
+        done = [0.0]
+
+        def progress(frac: float) -> None:
+            pct = frac * 100.0
+            if pct > done[0]:
+                advance(pct - done[0])
+                done[0] = pct
+
+        summary = replay_run(
+            prof, skill, driver=driver, seed=seed, start=start_v, goal=goal_v, tau=tau, out=out, realtime=realtime,
+            host=host, ft=ft, progress=progress,
+        )
+    st = summary["step_time_us"]
+    ui.table(
+        "replay",
+        ["samples", "tracking RMS (m)", "tracking max (m)", "final error (m)", "step p50 (µs)", "step p99 (µs)",
+         "real-time factor (x)"],
+        [[summary["samples"], summary.get("tracking_rms_m"), summary.get("tracking_max_m"), summary.get("final_error_m"),
+          st["p50_us"], st["p99_us"], summary["realtime_factor"]]],
+    )
+    if out is not None and summary.get("recording"):
+        ui.info(f"recording: {out}")
+    ui.result(summary)
+    if summary["stop_reason"] is not None:
+        raise SafetyStop(f"safety stop: {summary['stop_reason']}", hint=f"recording kept: {out}" if out else None)
+    if summary["interrupted"]:
+        raise HrcError("replay interrupted by Ctrl+C; the arm was stopped", hint=f"recording kept: {out}" if out else None)
 
 
 def register(app: typer.Typer) -> None:
-    """Register nothing yet."""
+    app.command("replay")(replay)

@@ -1,9 +1,78 @@
-"""Placeholder until the owning issue lands its command(s)."""
+"""`hrc teach`: record a demonstration by guiding the robot by hand (the sim's operator does it in sim)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from hrc_cli.commands.common import DriverOpt, FtOpt, HostOpt, JsonOpt, ProfileOpt, SeedOpt
+from hrc_cli.control.runs import teach_run
+from hrc_cli.errors import InputError
+from hrc_cli.io.profiles import load_profile
+from hrc_cli.ui import Ui
+
+
+def teach(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Recording to write (.mcap), e.g. recordings/my-teach.mcap.")],
+    driver: DriverOpt = "sim",
+    profile: ProfileOpt = None,
+    seed: SeedOpt = 0,
+    realtime: Annotated[bool, typer.Option("--realtime", help="Pace the simulation at wall-clock speed [default: as fast as it goes].")] = False,
+    duration: Annotated[
+        float | None,
+        typer.Option("--duration", min=0.01, help="Stop after this many seconds (s) [sim: when the operator's plan ends; real arm: Ctrl+C]."),
+    ] = None,
+    host: HostOpt = None,
+    ft: FtOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Teach: the arm is compliant and is guided through the task; pose, twist and wrench go to MCAP.
+
+    With --driver sim the simulated operator of the profile's [scenario] guides it (ground truth on
+    /operator/*). Ctrl+C stops cleanly and keeps the file. Prints samples, duration (s) and the
+    real-time factor.
+
+    Example: hrc teach --driver sim --profile default -o recordings/curtain-wall-teach.mcap --seed 0
+    """
+    if out.suffix != ".mcap":
+        raise InputError(f"--out must name a .mcap file, got {out}")
+    if out.exists() and out.is_dir():
+        raise InputError(f"--out is a directory: {out}")
+    ui = Ui(json_mode=json_out)
+    prof = load_profile(profile)
+    ui.info(f"teach: {driver} arm, profile {prof.name}, seed {seed} → {out}")
+    with ui.progress("teaching", total=100) as advance:
+        done = [0.0]
+
+        def progress(value: float) -> None:
+            pct = value * 100.0 if value <= 1.0 else done[0]
+            if pct > done[0]:
+                advance(pct - done[0])
+                done[0] = pct
+
+        summary = teach_run(
+            prof, out, driver=driver, seed=seed, realtime=realtime, duration=duration, host=host, ft=ft, progress=progress
+        )
+        if done[0] < 100.0 and summary["stop_reason"] is None and not summary["interrupted"]:
+            advance(100.0 - done[0])
+    st = summary["step_time_us"]
+    ui.table(
+        "teach",
+        ["samples", "duration (s)", "real-time factor (x)", "step p50 (µs)", "step p99 (µs)", "recording"],
+        [[summary["samples"], summary["duration_s"], summary["realtime_factor"], st["p50_us"], st["p99_us"], str(out)]],
+    )
+    if summary["interrupted"]:
+        ui.warn(f"stopped by Ctrl+C; the recording is kept: {out}")
+    if summary.get("note"):
+        ui.info(summary["note"])
+    ui.result(summary)
+    if summary["stop_reason"] is not None:
+        from hrc_cli.errors import SafetyStop
+
+        raise SafetyStop(f"safety stop: {summary['stop_reason']}", hint=f"recording kept: {out}")
 
 
 def register(app: typer.Typer) -> None:
-    """Register nothing yet."""
+    app.command("teach")(teach)

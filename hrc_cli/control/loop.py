@@ -148,6 +148,7 @@ class LoopResult:
     step_ns: list[int] = field(default_factory=list)
     errors: list[float] = field(default_factory=list)
     clamped: int = 0
+    final_pos: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -276,6 +277,7 @@ class ControlLoop:
                     hook(ctx)
                 res.samples += 1
                 res.t_end = t
+                res.final_pos = state.pos
                 self._last_ref = ctx.reference
                 elapsed = t - res.t_start
                 if progress is not None and elapsed >= next_progress:
@@ -342,7 +344,10 @@ class ControlLoop:
             },
         )
         if gt is not None:
-            if "force" in gt:
+            applied = gt.get("applied_wrench")  # what the physics applied (SimArm), else the operator's own
+            if applied is not None:
+                rec.wrench("/operator/wrench", t, applied[:3], applied[3:])
+            elif "force" in gt:
                 rec.wrench("/operator/wrench", t, gt["force"], gt.get("torque", np.zeros(3)))
             if "pos" in gt:
                 rec.pose("/operator/intended_pose", t, gt["pos"], gt.get("quat", qt.IDENTITY))

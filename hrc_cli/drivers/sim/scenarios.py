@@ -41,7 +41,7 @@ SCENARIOS: dict[str, ScenarioBuilder] = {}
 
 #: Modules that register further kinds when imported (added by the collaboration helpers); a module
 #: that is not installed is skipped.
-PLUGINS: list[str] = ["hrc_cli.drivers.sim.scenario_intent"]
+PLUGINS: list[str] = ["hrc_cli.drivers.sim.scenario_intent", "hrc_cli.drivers.sim.scenario_rod"]
 
 DEFAULT_KIND = "path"
 

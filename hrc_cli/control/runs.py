@@ -1,0 +1,212 @@
+"""Teach and replay runs on any driver: what `hrc teach` and `hrc replay` call (the commands only print).
+
+``teach_run``: teach mode (compliant arm), the operator guides it, everything is recorded; ends when
+the simulated operator's plan is done, after ``duration`` s, or on Ctrl+C (the file is kept).
+
+``replay_run``: servo mode; a minimum-jerk approach to the skill's start pose (not recorded), then
+the skill's DMP stepper through the control loop, recorded; reports tracking error against the
+skill's reference and the loop's step-time statistics.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrc_cli import __version__
+from hrc_cli.control.loop import ControlLoop, LoopResult, StepperReference, TrajectoryReference, min_jerk_move
+from hrc_cli.control.safety import SafetyLimits
+from hrc_cli.drivers import open_arm
+from hrc_cli.drivers.base import Arm
+from hrc_cli.errors import InputError
+from hrc_cli.io.profiles import Profile
+from hrc_cli.io.recording import RecordingWriter
+from hrc_cli.motion import quaternion as qt
+
+Progress = Callable[[float], None]  # fraction done in [0, 1] (or seconds when the total is unknown)
+
+
+def arm_options(driver: str, *, seed: int, realtime: bool, host: str | None, ft: str | None) -> dict[str, Any]:
+    """Keyword options of ``open_arm`` for this driver (the sim takes a seed, a UR its address)."""
+    if driver == "sim":
+        return {"seed": seed, "realtime": realtime}
+    opts: dict[str, Any] = {}
+    if host is not None:
+        opts["host"] = host
+    if ft is not None:
+        opts["ft"] = ft
+    return opts
+
+
+def _metadata(profile: Profile, driver: str, command: str, seed: int, extra: dict[str, Any]) -> dict[str, str]:
+    """Recording metadata: deterministic (no wall clock), so the same run gives the same bytes."""
+    meta = {
+        "command": command, "profile": profile.name, "profile_path": str(profile.path), "driver": driver,
+        "seed": str(seed), "hrc_version": __version__,
+    }
+    meta.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in extra.items()})
+    return meta
+
+
+@contextlib.contextmanager
+def _recorder(path: Path | None, metadata: dict[str, str]) -> Iterator[RecordingWriter | None]:
+    if path is None:
+        yield None
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with RecordingWriter(path, metadata=metadata) as rec:
+        yield rec
+
+
+def _summary(res: LoopResult) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "samples": res.samples,
+        "duration_s": res.duration,
+        "wall_s": res.wall_s,
+        "realtime_factor": res.realtime_factor,
+        "step_time_us": res.step_stats(),
+        "stop_reason": res.stop_reason,
+        "interrupted": res.interrupted,
+    }
+    return out
+
+
+# --- teach -----------------------------------------------------------------------------------------
+
+
+def teach_run(
+    profile: Profile,
+    out: Path,
+    *,
+    driver: str = "sim",
+    seed: int = 0,
+    realtime: bool = False,
+    duration: float | None = None,
+    host: str | None = None,
+    ft: str | None = None,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
+    """Record a kinesthetic demonstration to ``out`` (MCAP); returns the summary."""
+    limits = SafetyLimits.from_profile(profile)
+    arm = open_arm(driver, profile, **arm_options(driver, seed=seed, realtime=realtime, host=host, ft=ft))
+    scenario = profile.section("scenario").str("kind", "path") if driver == "sim" else None
+    meta = _metadata(profile, driver, "teach", seed, {"mode": "teach", "scenario": scenario or ""})
+    with arm:
+        arm.begin_episode(0)
+        gt0 = arm.ground_truth()
+        hint = "stop with Ctrl+C (the recording is kept)" if gt0 is None and duration is None else ""
+        with _recorder(out, meta) as rec:
+            loop = ControlLoop(arm, limits, mode="teach", recorder=rec)
+
+            def plan_done(ctx: Any) -> bool:
+                gt = ctx.ground_truth
+                return bool(gt) and float(gt.get("done", 0.0)) >= 1.0
+
+            def report(seconds: float) -> None:
+                if progress is None:
+                    return
+                gt = arm.ground_truth()
+                if duration is not None:
+                    progress(min(seconds / duration, 1.0))
+                elif gt and "progress" in gt and math.isfinite(float(gt["progress"])):
+                    progress(min(max(float(gt["progress"]), 0.0), 1.0))
+                else:
+                    progress(seconds)
+
+            res = loop.run(duration=duration, stop_when=plan_done if gt0 is not None else None, progress=report)
+    summary = _summary(res)
+    summary.update({"recording": str(out), "driver": driver, "profile": profile.name, "seed": seed})
+    if hint:
+        summary["note"] = hint
+    return summary
+
+
+# --- replay ----------------------------------------------------------------------------------------
+
+
+def load_skill(path: Path) -> Any:
+    """The skill to replay: a skill file (JSON) → ``CartesianDMP``. Extend here for other file kinds."""
+    from hrc_cli.io import skillfile
+
+    return skillfile.load_skill(path)
+
+
+def replay_run(
+    profile: Profile,
+    skill_path: Path,
+    *,
+    driver: str = "sim",
+    seed: int = 0,
+    start: np.ndarray | None = None,
+    goal: np.ndarray | None = None,
+    tau: float | None = None,
+    out: Path | None = None,
+    realtime: bool = False,
+    host: str | None = None,
+    ft: str | None = None,
+    settle: float = 0.2,
+    progress: Progress | None = None,
+    arm: Arm | None = None,
+) -> dict[str, Any]:
+    """Execute a skill through the control loop (servo mode); returns tracking and timing statistics."""
+    dmp = load_skill(skill_path)
+    if tau is not None and not (tau > 0 and math.isfinite(tau)):
+        raise InputError(f"--tau must be a positive number of seconds, got {tau}")
+    limits = SafetyLimits.from_profile(profile)
+    if arm is None:
+        opts = arm_options(driver, seed=seed, realtime=realtime, host=host, ft=ft)
+        if driver == "sim":
+            from hrc_cli.drivers.sim.operator import operator_from_profile
+
+            opts["operator"] = operator_from_profile(profile, seed=seed, kind="follow")  # light touch
+        arm = open_arm(driver, profile, **opts)
+    start_pos = np.asarray(dmp.start_pos if start is None else start, dtype=float)
+    goal_pos = np.asarray(dmp.goal_pos if goal is None else goal, dtype=float)
+    start_quat, goal_quat = np.asarray(dmp.start_quat), np.asarray(dmp.goal_quat)
+    tau_run = float(dmp.tau if tau is None else tau)
+    meta = _metadata(
+        profile, driver, "replay", seed,
+        {"mode": "replay", "skill": str(skill_path), "start": start_pos.tolist(), "goal": goal_pos.tolist(), "tau": tau_run},
+    )
+    with arm:
+        arm.begin_episode(0)
+        loop = ControlLoop(arm, limits, mode="servo")
+        st = arm.state()
+        far = float(np.linalg.norm(st.pos - start_pos)) > 5e-4 or float(qt.angle_between(st.quat, start_quat)) > 2e-3
+        if far:
+            move = min_jerk_move(st.pos, st.quat, start_pos, start_quat, speed=0.5 * limits.max_tcp_speed, dt=arm.period)
+            pre = loop.run(TrajectoryReference(move), settle=0.3)
+            if pre.stop_reason is not None or pre.interrupted:
+                summary = _summary(pre)
+                summary.update({"phase": "approach", "recording": None})
+                return summary
+        stepper = dmp.stepper(start_pos=start_pos, goal_pos=goal_pos, start_quat=start_quat, goal_quat=goal_quat, tau=tau_run)
+        with _recorder(out, meta) as rec:
+            loop.recorder = rec
+
+            def report(seconds: float) -> None:
+                if progress is not None:
+                    progress(min(seconds / (tau_run + settle), 1.0))
+
+            res = loop.run(StepperReference(stepper), settle=settle, progress=report)
+            loop.recorder = None
+    summary = _summary(res)
+    summary.update(
+        {
+            "recording": str(out) if out is not None else None,
+            "skill": str(skill_path),
+            "start": start_pos, "goal": goal_pos, "tau_s": tau_run,
+            "tracking_rms_m": res.tracking()["rms_m"], "tracking_max_m": res.tracking()["max_m"],
+            "finished": res.finished,
+            "final_error_m": float(np.linalg.norm(res.final_pos - goal_pos)) if res.final_pos is not None else float("nan"),
+            "clamped_steps": res.clamped,
+        }
+    )
+    return summary
+
