@@ -95,7 +95,7 @@ def test_standard_ros2_decoder_reads_every_schema(tmp_path):
     s, _ = _write(path, n, metadata={"profile": "default", "driver": "sim", "seed": "7"})
     seen: dict[str, int] = {}
     with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        reader = make_reader(f, decoder_factories=[DecoderFactory()], validate_crcs=True)
         summary = reader.get_summary()
         assert summary is not None and summary.statistics.message_count == 4 * n
         assert {sch.name for sch in summary.schemas.values()} == {
@@ -380,3 +380,28 @@ def test_hrc_report_cli_on_recordings(tmp_path, hrc):
     bad.write_text("nope")
     out = hrc("report", str(bad))
     assert out.returncode == 2 and out.stderr.strip().count("\n") == 0 and "not an MCAP file" in out.stderr
+
+
+@pytest.mark.parametrize("compression", ["LZ4", "NONE"])
+def test_reads_big_endian_cdr_and_other_chunk_compressions(tmp_path, compression):
+    from mcap.writer import CompressionType
+    from mcap.writer import Writer as McapWriter
+
+    path = tmp_path / "be.mcap"
+    with open(path, "wb") as f:
+        w = McapWriter(f, compression=getattr(CompressionType, compression), chunk_size=2048)
+        w.start(profile="ros2")
+        sid = w.register_schema(cdr.WRENCH, "ros2msg", cdr.SCHEMA_TEXT[cdr.WRENCH].encode())
+        cid = w.register_channel("/ft", "cdr", sid)
+        for i in range(100):
+            ns = 5_000_000_000 + i * 2_000_000
+            body = struct.pack(
+                ">iII5s7x6d", ns // 10**9, ns % 10**9, 5, b"tool\x00", i, -i, 0.5, 1.0, 2.0, 3.0
+            )
+            w.add_message(cid, ns, b"\x00\x00\x00\x00" + body, ns)
+        w.finish()
+    rec = read_recording(path)
+    st = rec.streams["/ft"]
+    assert not rec.recovered and st.frame_id == "tool" and len(st) == 100
+    assert st.force[:, 0].tolist() == list(range(100)) and st.torque[-1].tolist() == [1.0, 2.0, 3.0]
+    assert st.t[0] == 5.0
