@@ -405,3 +405,28 @@ def test_reads_big_endian_cdr_and_other_chunk_compressions(tmp_path, compression
     assert not rec.recovered and st.frame_id == "tool" and len(st) == 100
     assert st.force[:, 0].tolist() == list(range(100)) and st.torque[-1].tolist() == [1.0, 2.0, 3.0]
     assert st.t[0] == 5.0
+
+
+def test_hrc_teach_recording_decodes_with_standard_ros2_decoders(tmp_path, hrc):
+    """Issue 3: what `hrc teach` writes opens with mcap + mcap-ros2-support (what Foxglove reads)."""
+    if hrc("teach", "--help").returncode != 0:
+        pytest.skip("`hrc teach` is not available yet")
+    path = tmp_path / "teach.mcap"
+    out = hrc("teach", "--driver", "sim", "--duration", "0.3", "-o", str(path))
+    assert out.returncode == 0, out.stderr[-800:]
+    ours = read_recording(path)
+    assert not ours.recovered and ours.warnings == [] and ours.skipped == {}
+    assert {"/tcp/pose", "/tcp/twist", "/tcp/wrench"} <= set(ours.topics())
+    decoded: dict[str, list] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()], validate_crcs=True)
+        for schema, channel, _, msg in reader.iter_decoded_messages(log_time_order=True):
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            decoded.setdefault(channel.topic, []).append(msg)
+    assert {t: len(v) for t, v in decoded.items()} == {t: len(s) for t, s in ours.streams.items() if len(s)}
+    force = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z] for m in decoded["/tcp/wrench"]])
+    assert np.array_equal(force, ours.streams["/tcp/wrench"].force)
+    pos = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in decoded["/tcp/pose"]])
+    assert np.array_equal(pos, ours.streams["/tcp/pose"].pos)
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in decoded["/tcp/pose"]]
+    assert np.allclose(stamps, ours.streams["/tcp/pose"].t, rtol=0, atol=1e-9)
