@@ -37,6 +37,7 @@ Choices (see docs/dmp.md):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any, NamedTuple
@@ -217,8 +218,9 @@ class _Linear:
         a = np.array([1.0, -(p11 + p22), p11 * p22 - p12 * p21])
         num_e = np.array([0.0, bt[0], p12 * bt[1] - p22 * bt[0]])
         num_z = np.array([0.0, bt[1], p21 * bt[0] - p11 * bt[1]])
-        xe = signal.lfilter(num_e, a, F, axis=0)
-        xz = signal.lfilter(num_z, a, F, axis=0)
+        FT = np.ascontiguousarray(F.T)  # lfilter runs fastest along the last, contiguous axis
+        xe = signal.lfilter(num_e, a, FT, axis=-1).T
+        xz = signal.lfilter(num_z, a, FT, axis=-1).T
         # initial shifted state xt0 = -b1 f_0 propagated freely, then x = xt + b1 f
         j = np.arange(F.shape[0]) * du
         q11, q12, q21, q22 = self.phi_vec(j)
@@ -300,30 +302,48 @@ class DmpStep(NamedTuple):
     done: bool
 
 
+@functools.lru_cache(maxsize=16)
+def _basis_response(
+    n_basis: int, alpha_z: float, beta_z: float, alpha_x: float, phase_end: float, width_factor: float, grid: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Features and exact responses ``(F, e, z)`` (grid+1, M) of each basis; depends on the params only."""
+    lin = _Linear(alpha_z * beta_z, alpha_z)
+    u = np.linspace(0.0, 1.0, grid + 1)
+    c, h = rbf.centres_widths(n_basis, alpha_x, width_factor)
+    F = rbf.features(np.exp(-alpha_x * u), c, h, phase_end)
+    F[-1] = 0.0  # the gate is exactly zero at the nominal end
+    e, z = lin.response(F, 1.0 / grid)
+    for a in (F, e, z):
+        a.flags.writeable = False
+    return F, e, z
+
+
 class _Grid:
     """Forced response of the demo-frame forcing term on the progress grid, 6 columns (pos, rot)."""
 
     def __init__(self, params: DmpParams, weights: np.ndarray) -> None:
-        n = params.grid
-        self.n = n
-        lin = _Linear(params.stiffness, params.damping)
-        u = np.linspace(0.0, 1.0, n + 1)
-        c, h = rbf.centres_widths(params.n_basis, params.alpha_x, params.width_factor)
-        Fb = rbf.features(np.exp(-params.alpha_x * u), c, h, params.phase_end)
-        Fb[-1] = 0.0  # the gate is exactly zero at the nominal end
-        self.basis_e, self.basis_z = lin.response(Fb, 1.0 / n)  # (n+1, M): response to each basis
-        self.basis_f = Fb
-        self.set_weights(weights, lin)
+        self.n = params.grid
+        p = params
+        self.basis_f, self.basis_e, self.basis_z = _basis_response(
+            p.n_basis, p.alpha_z, p.beta_z, p.alpha_x, p.phase_end, p.width_factor, p.grid
+        )
+        self.set_weights(weights, _Linear(params.stiffness, params.damping))
 
     def set_weights(self, weights: np.ndarray, lin: _Linear) -> None:
         self.f = self.basis_f @ weights  # (n+1, 6)
         self.pe = self.basis_e @ weights
         self.pz = self.basis_z @ weights
         self.fz = -lin.k * self.pe - lin.c * self.pz + self.f
-        # flat scalar table for the stepper: per node [pe(6), pz(6), fz(6), f(3)]
-        table = np.concatenate([self.pe, self.pz, self.fz, self.f[:, :3]], axis=1)
-        self.flat: list[float] = table.ravel().tolist()
         self.end = (self.pe[-1].tolist(), self.pz[-1].tolist())
+        self._flat: list[float] | None = None
+
+    @property
+    def flat(self) -> list[float]:
+        """Flat scalar table for the stepper: per node ``[pe(6), pz(6), fz(6), f(3)]`` (built on first use)."""
+        if self._flat is None:
+            table = np.concatenate([self.pe, self.pz, self.fz, self.f[:, :3]], axis=1)
+            self._flat = table.ravel().tolist()
+        return self._flat
 
     def eval(self, u: np.ndarray, lin: _Linear) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(P_e, P_z, f)`` at progress values ``u`` (any >= 0), shape (len(u), 6)."""
@@ -408,11 +428,11 @@ class CartesianDMP:
         goal_q = qs[-1]
         e_rot = 2.0 * quat.log(quat.mul(qs, quat.conj(goal_q)))
         e = np.concatenate([pos - pos[-1], e_rot], axis=1)  # (N, 6)
-        grid = _Grid(params, np.zeros((params.n_basis, 6)))
+        p = params
+        _, be, bz = _basis_response(p.n_basis, p.alpha_z, p.beta_z, p.alpha_x, p.phase_end, p.width_factor, p.grid)
         lin = _Linear(params.stiffness, params.damping)
         # design matrix: Hermite-interpolated basis responses at the demo's progress values
-        i, h00, h10, h01, h11, _ = _hermite(u, grid.n)
-        be, bz = grid.basis_e, grid.basis_z
+        i, h00, h10, h01, h11, _ = _hermite(u, p.grid)
         A = h00[:, None] * be[i] + h10[:, None] * bz[i] + h01[:, None] * be[i + 1] + h11[:, None] * bz[i + 1]
         p11 = lin.phi_vec(u)[0]
         e0 = e[0]
@@ -443,7 +463,7 @@ class CartesianDMP:
             goal_quat=goal_q,
             start_rot=e_rot[0],
             dt=T / (t.size - 1),
-            info={"samples": int(t.size)},
+            info={"samples": int(t.size), **{k: traj.meta[k] for k in ("source", "topic") if traj.meta.get(k)}},
         )
         out = dmp.rollout(times=t - t[0])
         perr = np.linalg.norm(out.pos - pos, axis=1)
