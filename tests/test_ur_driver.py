@@ -1,0 +1,236 @@
+"""UrArm against the fake UR controller in a subprocess (wire level): state, servoL, teach mode, faults."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fakes.ur_fixture import CB3, ESERIES, start_fake, unused_loopback
+
+from hrc_cli.control.loop import ControlLoop, TrajectoryReference, min_jerk_move
+from hrc_cli.control.safety import SafetyLimits
+from hrc_cli.drivers import open_arm
+from hrc_cli.drivers.ur import UrArm
+from hrc_cli.errors import DeviceError
+from hrc_cli.io.profiles import load_profile
+from hrc_cli.motion import quaternion as qt
+
+pytestmark = pytest.mark.timeout(60)
+
+
+@pytest.fixture
+def profile(tmp_path: Path):
+    """ur5e with watchdogs loose enough for a loaded 2-core CI host (the fake is Python)."""
+    p = tmp_path / "ci.toml"
+    p.write_text('extends = "ur5e"\n[safety]\nwatchdog_s = 0.2\nstale_periods = 10\n[ur]\nstale_after_s = 0.1\ncall_timeout_s = 0.5\n')
+    return load_profile(p)
+
+
+def fake_args(*args: str, version: str = CB3):
+    """Parametrize the ``fake`` fixture: command-line options of the fake controller."""
+    return pytest.mark.parametrize("fake", [(args, version)], indirect=True, ids=[" ".join(args) or version])
+
+
+@pytest.fixture
+def fake(tmp_path: Path, request):
+    args, version = getattr(request, "param", ((), CB3))
+    f = start_fake(tmp_path, *args, version=version)
+    yield f
+    f.stop()
+
+
+def test_state_rate_and_clean_close(fake, profile):
+    arm = open_arm("ur", profile, host=fake.host)
+    assert isinstance(arm, UrArm)
+    arm.start()
+    try:
+        assert arm.period == pytest.approx(1 / 125)  # CB3 controller version -> 125 Hz
+        st = arm.state()
+        np.testing.assert_allclose(st.pos, [0.4, -0.1, 0.3])
+        np.testing.assert_allclose(abs(np.dot(st.quat, qt.from_rotvec(np.array([0.0, np.pi, 0.0])))), 1.0, atol=1e-12)
+        assert arm.healthy() is None
+        assert arm.robot_status()["robot_mode_name"] == "RUNNING"
+        arm.servo_pose(st.pos + np.array([0.001, 0, 0]), st.quat)
+        arm.wait_period()
+    finally:
+        arm.close()
+    names = fake.names()
+    assert names[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]
+    assert "ZERO_FT_SENSOR" in names  # the built-in sensor is zeroed when no --ft is given
+
+
+@fake_args(version=ESERIES)
+def test_eseries_runs_servol_at_500hz(fake, profile):
+    arm = open_arm("ur", profile, host=fake.host)
+    with arm:
+        assert arm.period == pytest.approx(0.002)
+        st = arm.state()
+        for k in range(50):
+            arm.servo_pose(st.pos + np.array([0.0002 * k, 0, 0]), st.quat)
+            arm.wait_period()
+    servo = fake.commands("SERVOL")
+    assert len(servo) == 50
+    d = np.array(servo[-1]["doubles"])
+    assert d[8] == pytest.approx(0.002) and d[9] == pytest.approx(0.1) and d[10] == pytest.approx(300.0)
+    t = np.array([r["t"] for r in servo])
+    assert 0.05 < t[-1] - t[0] < 1.0  # paced by waitPeriod, not a burst (loose: loaded host)
+
+
+def test_replay_loop_sends_the_reference_as_servol_targets(fake, profile):
+    arm = open_arm("ur", profile, host=fake.host)
+    limits = SafetyLimits.from_profile(profile)
+    with arm:
+        st = arm.state()
+        goal = st.pos + np.array([0.05, -0.03, 0.02])
+        goal_q = qt.mul(qt.exp(0.5 * np.array([0.0, 0.0, 0.2])), st.quat)
+        traj = min_jerk_move(st.pos, st.quat, goal, goal_q, speed=0.2, min_duration=0.4, dt=arm.period)
+        loop = ControlLoop(arm, limits, mode="servo")
+        res = loop.run(TrajectoryReference(traj), settle=0.0)
+    assert res.stop_reason is None and res.finished, res.stop_reason
+    # the same reference replayed offline, one period at a time
+    ref = TrajectoryReference(traj)
+    expected = [ref.next(arm.period, 1.0) for _ in range(res.samples)]
+    servo = fake.commands("SERVOL")
+    assert len(servo) == res.samples
+    got = np.array([r["doubles"][:6] for r in servo])
+    np.testing.assert_allclose(got[:, :3], [e.pos for e in expected], atol=1e-9)
+    got_q = qt.from_rotvec(got[:, 3:6])
+    dots = np.abs(np.sum(got_q * np.array([e.quat for e in expected]), axis=1))
+    np.testing.assert_allclose(dots, 1.0, atol=1e-9)
+    np.testing.assert_allclose(got[-1, :3], goal, atol=1e-6)
+    assert fake.names()[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]
+
+
+def test_servol_targets_are_clamped_to_safety_limits(fake, profile):
+    arm = open_arm("ur", profile, host=fake.host)
+    with arm:
+        st = arm.state()
+        for _ in range(5):
+            arm.servo_pose(st.pos + np.array([0.5, 0.0, 0.0]), st.quat)  # a 0.5 m jump
+            arm.wait_period()
+        assert arm.clamped == 5
+    x = np.array([r["doubles"][0] for r in fake.commands("SERVOL")]) - 0.4
+    steps = np.diff(np.concatenate([[0.0], x]))
+    limits = SafetyLimits.from_profile(profile)
+    dt = 1 / 125
+    assert np.all(steps <= limits.max_tcp_speed * dt + 1e-12)
+    assert np.all(np.abs(np.diff(np.concatenate([[0.0], steps / dt]))) <= limits.max_tcp_accel * dt + 1e-9)
+
+
+def test_teach_mode_records_the_guided_motion(fake, profile):
+    arm = open_arm("ur", profile, host=fake.host)
+    limits = SafetyLimits.from_profile(profile)
+    with arm:
+        loop = ControlLoop(arm, limits, mode="teach")
+        res = loop.run(None, duration=1.8)
+        st = arm.state()
+    assert res.stop_reason is None, res.stop_reason
+    names = fake.names()
+    assert "TEACH_MODE" in names and "SERVOL" not in names
+    assert names[-2:] == ["END_TEACH_MODE", "STOP_SCRIPT"]
+    np.testing.assert_allclose(st.pos, [0.6, 0.0, 0.25], atol=2e-3)  # the fake's hand moved it 0.2, 0.1, -0.05
+
+
+def test_speed_command_is_clamped_and_stopped(fake, profile):
+    arm = open_arm("ur", profile, host=fake.host)
+    with arm:
+        arm.speed(np.array([2.0, 0.0, 0.0]), np.zeros(3))
+        arm.wait_period()
+    speedl = fake.commands("SPEEDL")
+    assert speedl[0]["doubles"][0] == pytest.approx(SafetyLimits.from_profile(profile).max_tcp_speed)
+    assert fake.names()[-2:] == ["SPEED_STOP", "STOP_SCRIPT"]
+
+
+def test_nothing_listening_fails_fast_with_one_clear_line(profile):
+    host = unused_loopback()
+    arm = open_arm("ur", profile, host=host)
+    t0 = time.monotonic()
+    with pytest.raises(DeviceError) as err:
+        arm.start()
+    assert time.monotonic() - t0 < 1.0
+    msg = str(err.value)
+    assert host in msg and "connection refused" in msg and "\n" not in msg
+
+
+@fake_args("--silent")
+def test_accepts_but_never_answers_probe_times_out(fake, profile):
+    arm = open_arm("ur", profile, host=fake.host)
+    t0 = time.monotonic()
+    with pytest.raises(DeviceError) as err:
+        arm.start()
+    elapsed = time.monotonic() - t0
+    assert elapsed <= 2.0
+    assert "did not answer the RTDE handshake" in str(err.value)
+
+
+@fake_args("--die-after-servo", "60")
+def test_controller_dies_mid_run_watchdog_stops_within_three_periods(fake, profile, tmp_path):
+    from hrc_cli.io.recording import RecordingWriter, read_recording
+
+    arm = open_arm("ur", profile, host=fake.host)
+    limits = SafetyLimits.from_profile(profile)
+    path = tmp_path / "died.mcap"
+    with RecordingWriter(path, metadata={"profile": "ci"}) as rec, arm:
+        st = arm.state()
+        traj = min_jerk_move(st.pos, st.quat, st.pos + np.array([0.1, 0, 0]), st.quat, speed=0.05, min_duration=2.0, dt=arm.period)
+        loop = ControlLoop(arm, limits, mode="servo", recorder=rec)
+        t0 = time.monotonic()
+        res = loop.run(TrajectoryReference(traj))
+        assert time.monotonic() - t0 < 5.0
+    assert res.stop_reason is not None and "connection lost" in res.stop_reason, res.stop_reason
+    assert fake.proc.wait(timeout=5) == 3
+    last = fake.event("last_packet")
+    assert last is not None
+    recd = read_recording(path)
+    t = recd.stream("/tcp/pose").t
+    assert len(t) == res.samples >= 59
+    # everything up to the death is kept, and at most 3 periods ran on stale data
+    assert t[-1] >= last["t"] - 3 * arm.period - 1e-6
+    assert int(np.sum(t >= t[-1] - 1e-9)) <= 3
+
+
+@fake_args("--freeze-after-servo", "40")
+def test_frozen_stream_is_stale_and_stops(fake, profile):
+    arm = open_arm("ur", profile, host=fake.host)
+    limits = SafetyLimits.from_profile(profile)
+    with arm:
+        st = arm.state()
+        traj = min_jerk_move(st.pos, st.quat, st.pos + np.array([0.1, 0, 0]), st.quat, speed=0.05, min_duration=2.0, dt=arm.period)
+        res = ControlLoop(arm, limits, mode="servo").run(TrajectoryReference(traj))
+    assert res.stop_reason is not None and "stale" in res.stop_reason, res.stop_reason
+    assert 40 <= res.samples < 40 + 0.5 / arm.period
+
+
+def test_keyboard_interrupt_stops_motion_then_script(fake, profile):
+    arm = open_arm("ur", profile, host=fake.host)
+    limits = SafetyLimits.from_profile(profile)
+
+    def ctrl_c(ctx):
+        if ctx.k == 20:
+            raise KeyboardInterrupt
+
+    with arm:
+        st = arm.state()
+        traj = min_jerk_move(st.pos, st.quat, st.pos + np.array([0.05, 0, 0]), st.quat, speed=0.05, min_duration=1.0, dt=arm.period)
+        res = ControlLoop(arm, limits, mode="servo", after_step=[ctrl_c]).run(TrajectoryReference(traj))
+    assert res.interrupted
+    names = fake.names()
+    assert names.count("SERVOL") == 21
+    assert names[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]
+
+
+def test_missing_ur_rtde_fails_at_once_with_install_hint(monkeypatch, profile):
+    monkeypatch.setitem(sys.modules, "rtde_receive", None)
+    with pytest.raises(DeviceError) as err:
+        open_arm("ur", profile, host="127.0.0.1")
+    assert "pip install 'hrc-cli[ur]'" in str(err.value)
+
+
+def test_missing_host_is_input_error(profile):
+    from hrc_cli.errors import InputError
+
+    with pytest.raises(InputError):
+        open_arm("ur", load_profile("default"))
