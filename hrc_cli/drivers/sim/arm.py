@@ -388,11 +388,16 @@ class SimArm(Arm):
                     )
                     xfrc[:3] = f
                     xfrc[3:] = tau
+                    a0, a1, a2, a3, a4, a5 = xfrc.tolist()
+                    if not math.isfinite(a0 + a1 + a2 + a3 + a4 + a5):
+                        xfrc[:] = 0.0
+                        self._fault = "operator model returned a non-finite wrench"
                 except Exception as exc:  # any operator failure is a fault, not a crash
                     xfrc[:] = 0.0
                     self._fault = f"operator model failed: {type(exc).__name__}: {exc}"
             mujoco.mj_step2(m, d)
-        self._applied[:] = xfrc
+        if self._fault is None:
+            self._applied[:] = xfrc
         mujoco.mj_step1(m, d)
         self._step += 1
         self._measure()
@@ -667,10 +672,6 @@ class SimArm(Arm):
         q = d.qpos.tolist()
         if not (math.isfinite(sum(qv)) and math.isfinite(sum(q))):
             self._fault = "physics diverged (NaN in the joint state)"
-            return
-        a = self._applied.tolist()
-        if not math.isfinite(sum(a)):
-            self._fault = "operator model returned a non-finite wrench"
             return
         vmax = self.ctl.max_joint_speed
         lim = self._limits

@@ -375,7 +375,9 @@ def build_mjcf(task: TaskSpec, sim: SimParams) -> str:
     return (
         '<mujoco model="ur5e_like">'
         '<compiler angle="radian" autolimits="true"/>'
-        f'<option timestep="{sim.timestep:.9g}" integrator="implicitfast" gravity="0 0 -9.81"/>'
+        f'<option timestep="{sim.timestep:.9g}" integrator="implicitfast" gravity="0 0 -9.81">'
+        # no silent reset to qpos0 on divergence: the driver reports it as a fault instead
+        '<flag autoreset="disable"/></option>'
         f'<default><joint damping="{sim.joint_damping:.9g}" armature="{sim.armature:.9g}"/>'
         '<geom contype="0" conaffinity="0" density="0"/></default>'
         '<worldbody>'
