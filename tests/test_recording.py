@@ -188,6 +188,12 @@ def test_writer_misuse_is_a_clear_error(tmp_path):
         w.wrench("/p", 0.0, (0, 0, 0), (0, 0, 0))
     with pytest.raises(ValueError, match="t must be >= 0"):
         w.pose("/p", -1.0, (0, 0, 0), (0, 0, 0, 1))
+    with pytest.raises(ValueError, match="cannot record"):
+        w.pose("/p", math.nan, (0, 0, 0), (0, 0, 0, 1))
+    with pytest.raises(ValueError, match="cannot record"):
+        w.scalars("/s", 0.3, {"a": "fast", "b": 1.0})
+    with pytest.raises(ValueError):
+        w.pose("/p", 0.4, (0, 0), (0, 0, 0, 1))  # wrong length
     w.close()
     w.close()  # idempotent
     with pytest.raises(ValueError, match="closed"):

@@ -181,7 +181,14 @@ class RecordingWriter:
         tp = self._topics.get(topic)
         if tp is None or tp.kind != kind:
             tp = self._register(topic, kind, ())
-        ns = round(t * 1e9)
+        try:
+            ns = round(t * 1e9)
+            sec, nsec = divmod(ns, _NS)
+            rec = tp.struct.pack(tp.head, tp.seq, ns, ns, _ENCAP, sec, nsec, tp.blob, *vals)
+        except (struct.error, ValueError, OverflowError, TypeError) as exc:
+            raise ValueError(
+                f"{topic}: cannot record t={t!r}, values {vals!r}: {exc} (t must be >= 0 s)"
+            ) from None
         t0 = self._chunk_t0
         if t0 is None:
             self._chunk_t0 = ns
@@ -189,11 +196,6 @@ class RecordingWriter:
             self._mcap.flush_chunk()
             self._chunk_t0 = ns
         buf = self._mcap.buf
-        sec, nsec = divmod(ns, _NS)
-        try:
-            rec = tp.struct.pack(tp.head, tp.seq, ns, ns, _ENCAP, sec, nsec, tp.blob, *vals)
-        except struct.error as exc:
-            raise ValueError(f"{topic}: cannot record t={t!r} ({exc}); t must be >= 0 s") from None
         tp.index.append(ns)
         tp.index.append(len(buf))
         buf += rec
