@@ -103,30 +103,46 @@ class Watchdog:
 
 
 class CommandLimiter:
-    """Clamps the commanded TCP motion per period: speed, acceleration, angular speed."""
+    """Clamps the commanded TCP motion per period: speed, acceleration, angular speed.
+
+    The clamped command ``p`` follows the wanted one ``p*`` with velocity ``v* + c``: ``v*`` the
+    wanted command's own velocity and ``c`` a correction towards it of at most ``sqrt(2 a |e|)``
+    (``e`` what is left of ``p* - p`` after feeding ``v*`` forward), so a jump is approached at the acceleration limit and braked in time, without
+    overshoot; a smooth, feasible command passes unchanged. Then ``|v| <= max_tcp_speed`` and
+    ``|v - v_prev| <= max_tcp_accel * dt``.
+    """
 
     def __init__(self, limits: SafetyLimits, period: float) -> None:
         self.limits = limits
         self.period = period
         self._p: list[float] | None = None
         self._v = [0.0, 0.0, 0.0]
+        self._want: list[float] | None = None
         self._q: list[float] | None = None
         self.clamped = 0
 
     def reset(self, pos: np.ndarray, quat: np.ndarray) -> None:
         self._p = [float(v) for v in pos]
+        self._want = list(self._p)
         self._q = [float(v) for v in quat]
         self._v = [0.0, 0.0, 0.0]
 
     def __call__(self, pos: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if self._p is None or self._q is None:
+        if self._p is None or self._q is None or self._want is None:
             self.reset(pos, quat)
             return np.asarray(pos, dtype=float), np.asarray(quat, dtype=float)
         dt, lim = self.period, self.limits
         p0 = self._p
         want = [float(v) for v in pos]
-        v = [(want[k] - p0[k]) / dt for k in range(3)]
+        vt = [(want[k] - self._want[k]) / dt for k in range(3)]
+        e = [self._want[k] - p0[k] for k in range(3)]  # error left after feeding forward v*
+        en = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
         clamped = False
+        if en > 1e-12:
+            cap = min(en / dt, math.sqrt(2.0 * lim.max_tcp_accel * en))
+            v = [vt[k] + e[k] / en * cap for k in range(3)]
+        else:
+            v = vt
         sp = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
         if sp > lim.max_tcp_speed:
             f = lim.max_tcp_speed / sp
@@ -134,7 +150,7 @@ class CommandLimiter:
             clamped = True
         dv = [v[k] - self._v[k] for k in range(3)]
         a = math.sqrt(dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]) / dt
-        if a > lim.max_tcp_accel:
+        if a > lim.max_tcp_accel * (1.0 + 1e-9):
             f = lim.max_tcp_accel / a
             v = [self._v[k] + dv[k] * f for k in range(3)]
             clamped = True
@@ -144,7 +160,7 @@ class CommandLimiter:
             q = [float(x) for x in quat]
         else:
             clamped = True
-        self._p, self._v, self._q = p, v, q
+        self._p, self._v, self._q, self._want = p, v, q, want
         self.clamped += int(clamped)
         return np.array(p), np.array(q)
 
