@@ -162,5 +162,28 @@ def eval_cmd(
     ui.result({**res.as_dict(), "skipped_trained": skipped, "stride": k, "figure": fig, "confusion_figure": conf_fig})
 
 
+@app.command("robot-demos")
+def robot_demos(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for slots-robot-{1..4}.mcap.")] = Path("recordings"),
+    seed: SeedOpt = 0,
+    profile: ProfileOpt = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Teach the robot's reach to each slot on the sim (`hrc teach` scenario slots, slot = 1..4) for the DMPs.
+
+    Writes the measured /tcp/pose (m, xyzw; rests trimmed, 100 Hz) of each demonstration.
+    Example: hrc intent robot-demos -o recordings/ --profile slots
+    """
+    from hrc_cli.sessions.slots import record_robot_demos, slots_of
+
+    ui = Ui(json_mode=json_out)
+    prof = _profile(profile)
+    n = len(slots_of(prof))
+    with ui.progress("teaching robot demonstrations", total=n) as advance:
+        paths = record_robot_demos(prof, out, seed=seed, progress=advance)
+    ui.info("robot demonstrations → " + ", ".join(str(p) for p in paths))
+    ui.result({"files": paths, "profile": prof.name, "seed": seed})
+
+
 def register(root: typer.Typer) -> None:
     root.add_typer(app, name="intent")

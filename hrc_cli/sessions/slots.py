@@ -268,15 +268,22 @@ def run(args: SessionArgs) -> dict[str, Any]:
         raise InputError("--intent lstm needs --model MODEL.pt", hint="train one with `hrc intent train recordings/slots/`")
     if args.task not in (None, "slots"):
         raise InputError(f"--intent lstm runs the slots task, not {args.task!r}")
+    profile = args.profile
+    if not profile.has("lstm"):
+        from hrc_cli.io.profiles import PROFILE_DIR, load_profile
+
+        if (PROFILE_DIR / "slots.toml").exists():
+            args.ui.info(f"profile {profile.name} has no lstm table: using the slots profile")
+            profile = load_profile("slots")
     stream, _extra = LstmIntentStream.from_file(args.model)
-    session = SlotsSession(args.profile, stream, driver=args.driver, seed=args.seed, ui=args.ui)
+    session = SlotsSession(profile, stream, driver=args.driver, seed=args.seed, ui=args.ui)
     if stream.n_classes != session.n_slots:
         raise InputError(f"model {args.model} was trained for {stream.n_classes} slots but the task has {session.n_slots}")
     args.out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     episodes = session.run_episodes(args.runs, out_dir=args.out_dir)
     summary = summarise(episodes, session, wall_s=time.perf_counter() - t0)
-    summary.update({"model": str(args.model), "driver": args.driver, "seed": args.seed, "profile": args.profile.name})
+    summary.update({"model": str(args.model), "driver": args.driver, "seed": args.seed, "profile": profile.name})
     (args.out_dir / "summary.json").write_text(json.dumps(_plain(summary), indent=2))
     _print(args.ui, summary)
     return summary
