@@ -1,0 +1,302 @@
+"""Scenario kind ``rod-cycles``: the rod-in-groove collaboration of seed 001 (Sec. IV, Figs. 3-8).
+
+Its keys live in the profile's ``[collaborate]`` table (``[scenario]`` stays the teach scenario);
+``hrc collaborate`` builds the operator with this kind when ``[collaborate] kind = "rod-cycles"``.
+
+The person holds the handle at the far end of the rod; the robot grips the other end. Repetition 0
+is the demonstration (the robot compliant, the person moves the rod slowly); repetitions 1..N are
+the learning cycles. What the person intends, per repetition (all lengths in m, speeds in m/s):
+
+* **Path** of the rod centre (the ``tool`` site): straight up out of the start groove by ``lift``,
+  an arch over the obstacle (rod centre at ``arch_height``), straight down into the end groove.
+  Tight clearance at start and end, so the person's path varies only in the middle: a smooth
+  offset ``w(u) (a n_x + b n_z)`` with ``w`` = 0 over the first and last ``tight_fraction`` of the
+  path and 1 over the middle, ``a, b ~ N(0, lateral_std)`` drawn per repetition (truncated at 2 sigma:
+  a person's variability is bounded).
+* **Preferred speed** along the path ``v(u) = g_l v_peak shape(u)``: slow near the grooves, slower
+  over the obstacle (``obstacle_slowdown``); the person speeds up over the first cycles
+  (``speedup = [g_1, g_2, ...]``, then the last value is held); the demonstration uses ``g = 1``.
+* From cycle ``stop_from`` on: one stop at a random place in the middle (decelerate, hold still for
+  ``stop_duration`` s, accelerate again: the hand stops and so pushes against the tangent) and a mild
+  random speed modulation ``1 + modulation * bump`` elsewhere (the paper's cycles 6-8).
+
+The plan's positions are those of the person's hand (the ``handle`` site), orientation constant
+(tool pointing down). :func:`nominal_path` gives the centre line the person aims for (no
+variability), :func:`preferred_speed` the speed they prefer along it: the ground truth that
+``hrc collaborate`` scores the learned policy against. A path that leaves ``[collaborate] workspace``
+or the arm's reach is a ProfileError naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hrc_cli.drivers.sim.plan import (
+    ACCELERATE,
+    CONSTANT,
+    DECELERATE,
+    STOP,
+    TABLE_DT,
+    Plan,
+    arc_length_resample,
+)
+from hrc_cli.drivers.sim.scenarios import register_scenario
+from hrc_cli.errors import ProfileError
+from hrc_cli.io.profiles import Profile
+from hrc_cli.motion import quaternion as qt
+
+KIND = "rod-cycles"
+SECTION = "collaborate"  # the profile table of this kind (teach keeps its own [scenario])
+TOOL_DOWN = np.array([1.0, 0.0, 0.0, 0.0])
+UR5E_REACH = 0.85  # m, flange distance from the shoulder the arm can reach
+SHOULDER = np.array([0.0, 0.0, 0.1625])
+SPEED_FLOOR = 0.25  # relative speed at the grooves (the person never crawls)
+
+
+@dataclass(frozen=True)
+class RodScenario:
+    """``[collaborate]`` of kind ``rod-cycles`` plus the rod geometry of ``[task]``."""
+
+    start: np.ndarray           # rod centre in the start groove (m)
+    goal: np.ndarray            # rod centre in the end groove (m)
+    lift: float
+    arch_height: float
+    tight_fraction: float
+    lateral_std: float
+    demo_peak_speed: float
+    speedup: tuple[float, ...]
+    obstacle_slowdown: float
+    stop_from: int
+    stop_duration: tuple[float, float]
+    modulation: float
+    rest: float
+    handle_offset: np.ndarray   # handle site in the rod (tool) frame (m)
+    flange_offset: np.ndarray   # flange in the rod frame (m)
+    workspace: np.ndarray       # (2, 3) box for the rod centre
+
+    @classmethod
+    def from_profile(cls, profile: Profile) -> RodScenario:
+        sec = profile.section(SECTION)
+        task = profile.section("task")
+        length = task.float("rod_length", 1.0, min=0.1)
+        grip = task.float("rod_grip_offset", 0.05, min=0.0)
+        standoff = task.float("rod_standoff", 0.08, min=0.0)
+        start = task.vector("groove_start", 3, [0.75, -0.35, 0.10])
+        goal = task.vector("groove_end", 3, [0.75, 0.35, 0.10])
+        speedup = sec.vector("speedup", None, [1.1, 1.2, 1.3, 1.4, 1.5])
+        if speedup.size == 0 or np.any(speedup <= 0):
+            raise sec.error("speedup", "expected a non-empty list of relative speeds > 0")
+        stop_d = sec.vector("stop_duration", 2, [0.6, 1.2])
+        if not 0.0 < stop_d[0] <= stop_d[1]:
+            raise sec.error("stop_duration", "expected [min, max] seconds with 0 < min <= max")
+        ws = sec.list("workspace", [[0.2, -0.7, 0.02], [1.0, 0.7, 0.6]])
+        try:
+            box = np.asarray(ws, dtype=float)
+        except (TypeError, ValueError):
+            raise sec.error("workspace", "expected [[xmin, ymin, zmin], [xmax, ymax, zmax]] (m)") from None
+        if box.shape != (2, 3) or np.any(box[0] >= box[1]):
+            raise sec.error("workspace", "expected [[xmin, ymin, zmin], [xmax, ymax, zmax]] with min < max (m)")
+        return cls(
+            start=start,
+            goal=goal,
+            lift=sec.float("lift", 0.05, min=0.0, max=0.5),
+            arch_height=sec.float("arch_height", 0.27, min=-1.0, max=2.0),
+            tight_fraction=sec.float("tight_fraction", 0.15, min=0.0, max=0.45),
+            lateral_std=sec.float("lateral_std", 0.002, min=0.0, max=0.05),
+            demo_peak_speed=sec.float("demo_peak_speed", 0.15, min=0.01, max=1.0),
+            speedup=tuple(float(v) for v in speedup),
+            obstacle_slowdown=sec.float("obstacle_slowdown", 0.25, min=0.0, max=0.9),
+            stop_from=sec.int("stop_from", 6, min=1),
+            stop_duration=(float(stop_d[0]), float(stop_d[1])),
+            modulation=sec.float("modulation", 0.06, min=0.0, max=0.5),
+            rest=sec.float("rest", 0.3, min=0.0, max=10.0),
+            handle_offset=np.array([length / 2 - 0.05, 0.0, 0.0]),
+            flange_offset=-np.array([length / 2 - grip, 0.0, standoff]),
+            workspace=box,
+        )
+
+    # --- geometry ------------------------------------------------------------------------------
+
+    def centre_line(self, n: int = 3000) -> tuple[np.ndarray, np.ndarray]:
+        """The rod centre's nominal path (n, 3) and its normalised parameter u in [0, 1]."""
+        a = self.start
+        b = self.goal
+        a_up = a + np.array([0.0, 0.0, self.lift])
+        b_up = b + np.array([0.0, 0.0, self.lift])
+        # piecewise: straight up, arch (half-cosine bump in z over the chord), straight down
+        l_up = self.lift
+        chord = b_up - a_up
+        mid_len_est = float(np.linalg.norm(chord)) + 2.0 * abs(self.arch_height - max(a_up[2], b_up[2]))
+        total = 2 * l_up + mid_len_est
+        n_up = max(2, int(n * l_up / total))
+        n_mid = max(10, n - 2 * n_up)
+        up = a + np.linspace(0.0, 1.0, n_up, endpoint=False)[:, None] * (a_up - a)
+        v = np.linspace(0.0, 1.0, n_mid, endpoint=False)
+        # smooth departure from the vertical: the chord progress eases in/out (min-jerk), the height
+        # follows a raised cosine to the arch, so the tangent is vertical at both ends of the arch
+        ease = v * v * v * (10.0 - 15.0 * v + 6.0 * v * v)
+        base = a_up + ease[:, None] * chord
+        bump = (self.arch_height - (a_up[2] + ease * chord[2])) * np.sin(np.pi * v) ** 2
+        mid = base + bump[:, None] * np.array([0.0, 0.0, 1.0])
+        down = b_up + np.linspace(0.0, 1.0, n_up)[:, None] * (b - b_up)
+        pts = np.vstack([up, mid, down])
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        return pts, cum / cum[-1]
+
+    def window(self, u: np.ndarray) -> np.ndarray:
+        """0 over the tight start/end fractions, 1 in the middle, smooth (quintic) in between."""
+        f = self.tight_fraction
+        ramp = 0.15
+
+        def step(x: np.ndarray) -> np.ndarray:
+            x = np.clip(x, 0.0, 1.0)
+            return x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+
+        return step((u - f) / ramp) * step((1.0 - f - u) / ramp)
+
+    def speed_shape(self, u: np.ndarray) -> np.ndarray:
+        """Relative preferred speed along the path (peak 1): slow at the grooves and over the obstacle."""
+        u = np.asarray(u, dtype=float)
+        bell = np.sin(np.pi * np.clip(u, 0.0, 1.0)) ** 0.5
+        dip = 1.0 - self.obstacle_slowdown * np.exp(-(((u - 0.5) / 0.12) ** 2))
+        return np.maximum(bell * dip, SPEED_FLOOR)
+
+    def gain(self, episode: int) -> float:
+        """The person's speed-up factor g_l (1 for the demonstration, episode 0)."""
+        if episode <= 0:
+            return 1.0
+        return self.speedup[min(episode, len(self.speedup)) - 1]
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    p = np.concatenate([v, [0.0]])
+    return qt.mul(qt.mul(q, p), qt.conj(q))[:3]
+
+
+def site_offset(sc: RodScenario, site: str) -> np.ndarray:
+    """Offset (m) of a site from the rod centre, in the rod frame: tool 0, handle, flange."""
+    return {"tool": np.zeros(3), "handle": sc.handle_offset, "flange": sc.flange_offset}[site]
+
+
+def check_workspace(sc: RodScenario, pts: np.ndarray, quat: np.ndarray, where: str) -> None:
+    """ProfileError if the rod centre leaves ``[collaborate] workspace`` or the flange leaves the arm's reach."""
+    lo, hi = sc.workspace
+    bad = np.flatnonzero(np.any((pts < lo) | (pts > hi), axis=1))
+    if bad.size:
+        p = pts[bad[0]]
+        frac = 100.0 * bad[0] / max(len(pts) - 1, 1)
+        raise ProfileError(
+            f"{where}: [collaborate] the rod-cycles path leaves the workspace at {frac:.0f}% of the path: "
+            f"rod centre ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m is outside [collaborate].workspace"
+        )
+    flange = pts + _rotate(quat, sc.flange_offset)
+    reach = np.linalg.norm(flange - SHOULDER, axis=1)
+    if np.any(reach > UR5E_REACH):
+        k = int(np.argmax(reach))
+        raise ProfileError(
+            f"{where}: [collaborate] the rod-cycles path leaves the arm's reach: the flange would be "
+            f"{reach[k]:.3f} m from the shoulder (UR5e reach {UR5E_REACH} m) at {100.0 * k / max(len(pts) - 1, 1):.0f}% of the path"
+        )
+
+
+def nominal_path(profile: Profile, site: str = "tool") -> np.ndarray:
+    """The path the person aims for (no variability), for ``site`` (tool | handle | flange), (n, 3) m."""
+    sc = RodScenario.from_profile(profile)
+    pts, _ = sc.centre_line()
+    return pts + _rotate(TOOL_DOWN, site_offset(sc, site))
+
+
+def preferred_speed(profile: Profile, episode: int, u: np.ndarray) -> np.ndarray:
+    """The person's preferred speed (m/s) at normalised path length ``u`` in repetition ``episode``."""
+    sc = RodScenario.from_profile(profile)
+    return sc.gain(episode) * sc.demo_peak_speed * sc.speed_shape(u)
+
+
+def _plan(profile: Profile, episode: int, rng: np.random.Generator) -> Plan:
+    sc = RodScenario.from_profile(profile)
+    pts, u = sc.centre_line()
+    a, b = np.clip(rng.normal(0.0, 1.0, size=2), -2.0, 2.0) * sc.lateral_std
+    w = sc.window(u)
+    pts = pts + w[:, None] * (a * np.array([1.0, 0.0, 0.0]) + b * np.array([0.0, 0.0, 1.0]))
+    quat = TOOL_DOWN
+    check_workspace(sc, pts, quat, str(profile.path))
+    hand = pts + _rotate(quat, sc.handle_offset)
+    path, _, ds = arc_length_resample(hand)
+    length = ds * (path.shape[0] - 1)
+
+    g = sc.gain(episode)
+    v_peak = g * sc.demo_peak_speed
+    stop_at = None
+    if episode >= sc.stop_from:
+        stop_at = float(rng.uniform(0.3, 0.7)) * length
+        stop_len = float(rng.uniform(*sc.stop_duration))
+        mod_c, mod_amp = float(rng.uniform(0.25, 0.75)), float(rng.choice([-1.0, 1.0])) * sc.modulation
+    dt = TABLE_DT
+    s_list = [0.0] * int(sc.rest / dt)
+    code = [STOP] * len(s_list)
+    s = 0.0
+    t_move = 0.0
+    ramp = 0.5  # s, minimum-jerk start from rest
+    stopping = None  # (phase of the stop event, time inside it)
+    decel = 0.4
+    max_steps = int(600.0 / dt)
+    while s < length and len(s_list) < max_steps:
+        uu = s / length
+        v = v_peak * _shape_at(sc, uu)
+        x = min(t_move / ramp, 1.0)
+        v *= x * x * x * (10.0 - 15.0 * x + 6.0 * x * x) if x < 1.0 else 1.0
+        c = ACCELERATE if x < 1.0 else CONSTANT
+        if stop_at is not None:
+            v *= 1.0 + mod_amp * math.exp(-(((uu - mod_c) / 0.08) ** 2))
+            if stopping is None and s >= stop_at:
+                stopping = 0.0
+            if stopping is not None and stopping < 2 * decel + stop_len:
+                tt = stopping
+                if tt < decel:
+                    f = 1.0 - _ease(tt / decel)
+                    c = DECELERATE
+                elif tt < decel + stop_len:
+                    f = 0.0
+                    c = STOP
+                else:
+                    f = _ease((tt - decel - stop_len) / decel)
+                    c = ACCELERATE
+                v *= f
+                stopping += dt
+        s = min(s + v * dt, length)
+        t_move += dt
+        s_list.append(s)
+        code.append(c)
+    s_list += [length] * int(sc.rest / dt)
+    code += [STOP] * int(sc.rest / dt)
+    s_arr = np.asarray(s_list)
+    grid = np.arange(path.shape[0]) * ds
+    pos = np.column_stack([np.interp(s_arr, grid, path[:, k]) for k in range(3)])
+    vel = np.gradient(pos, dt, axis=0)
+    n = s_arr.size
+    return Plan(
+        dt=dt, s=s_arr, pos=pos, vel=vel, quat=np.tile(quat, (n, 1)), ang_vel=np.zeros((n, 3)),
+        intention=np.asarray(code, dtype=np.int64), path_pos=path, ds=ds, name=f"rod-cycle-{episode}",
+        meta={"kind": KIND, "episode": episode, "gain": g, "lateral": [float(a), float(b)],
+              "stop_at": None if stop_at is None else stop_at / length},
+    )
+
+
+def _shape_at(sc: RodScenario, u: float) -> float:
+    """Scalar :meth:`RodScenario.speed_shape` (the plan loop runs it every millisecond)."""
+    u = min(max(u, 0.0), 1.0)
+    bell = math.sin(math.pi * u) ** 0.5
+    dip = 1.0 - sc.obstacle_slowdown * math.exp(-(((u - 0.5) / 0.12) ** 2))
+    return max(bell * dip, SPEED_FLOOR)
+
+
+def _ease(x: float) -> float:
+    x = min(max(x, 0.0), 1.0)
+    return x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+
+
+register_scenario(KIND)(_plan)

@@ -1,0 +1,142 @@
+"""One learning step after a cycle: align, then update offsets, speed profile and covariances.
+
+Order, as in seed 001 Sec. II-III: align the measured cycle to the reference grid (Eq. 22 or a
+baseline), then on every grid phase
+
+* spatial (Eqs. 5-7, 8-10):   ``p~ += zeta_p (p_m - p_l)``, ``q~ = exp(zeta_o omega / 2) * q~``
+* covariances (Eqs. 13, 21):  ``Sigma = (1 - zeta)(Sigma + zeta d d^T)``
+* temporal (Eqs. 11-12, 14):  ``nu_c += zeta_nu (nu_l - nu_{l-1} + nu_h)`` and ``Sigma_nu``,
+  suspended on the phases where the operator was stopping the robot,
+
+and re-encode every signal with the RBFs of the phase (Eq. 3). Pure numpy: no devices, no files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from hrc_cli.io.profiles import Profile
+from hrc_cli.learn.align import align, augment, sample_at
+from hrc_cli.learn.policy import Policy, sym_to_vec
+from hrc_cli.learn.spatial import offset_update, quat_offset_update
+from hrc_cli.learn.speed import speed_variance_update, stop_mask, temporal_update
+from hrc_cli.learn.stiffness import covariance_update
+from hrc_cli.motion import quaternion as Q
+
+
+@dataclass(frozen=True)
+class LearningRates:
+    """``[learning]``: learning rates (Eqs. 6, 9, 11), stop detection, the orientation weight of Eq. 22."""
+
+    zeta_p: float = 0.5
+    zeta_o: float = 0.5
+    zeta_nu: float = 0.5
+    stop_fraction: float = 0.3
+    stop_margin: float = 0.3
+    rot_weight: float = 0.0
+    ridge: float = 1e-6
+
+    @classmethod
+    def from_profile(cls, profile: Profile) -> LearningRates:
+        s = profile.section("learning")
+        d = cls()
+        return cls(
+            zeta_p=s.float("zeta_p", d.zeta_p, min=0.0, max=1.0),
+            zeta_o=s.float("zeta_o", d.zeta_o, min=0.0, max=1.0),
+            zeta_nu=s.float("zeta_nu", d.zeta_nu, min=0.0, max=1.0),
+            stop_fraction=s.float("stop_fraction", d.stop_fraction, min=0.0, max=1.0),
+            stop_margin=s.float("stop_margin", d.stop_margin, min=0.0, max=5.0),
+            rot_weight=s.float("rot_weight", d.rot_weight, min=0.0, max=10.0),
+            ridge=s.float("ridge", d.ridge, min=0.0, max=1.0),
+        )
+
+
+@dataclass
+class CycleSamples:
+    """What one cycle measured, per control period: time (s), pose, speed factors, commanded phase."""
+
+    t: np.ndarray
+    pos: np.ndarray
+    quat: np.ndarray
+    nu: np.ndarray
+    nu_c: np.ndarray
+    nu_h: np.ndarray
+    phase: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.t).size
+        for name in ("pos", "quat", "nu", "nu_c", "nu_h", "phase"):
+            if np.asarray(getattr(self, name)).shape[0] != n:
+                raise ValueError(f"cycle samples: {name} has a different length than t")
+        if n < 4:
+            raise ValueError("a cycle needs at least 4 samples")
+
+
+def learn_cycle(policy: Policy, cyc: CycleSamples, method: str, rates: LearningRates) -> tuple[Policy, dict[str, Any]]:
+    """Update ``policy`` from one cycle; returns the new policy and per-grid diagnostics."""
+    tab = policy.tables()
+    s = tab.phase
+    b = policy.basis
+    z = rates
+    pos = np.asarray(cyc.pos, dtype=float)
+    quat = Q.make_continuous(np.asarray(cyc.quat, dtype=float))
+    if method == "projection" and z.rot_weight > 0.0:
+        q_ref0 = tab.quat[0]
+        r_ref = Q.rotvec_between(np.broadcast_to(q_ref0, tab.quat.shape), tab.quat)
+        r_meas = Q.rotvec_between(np.broadcast_to(q_ref0, quat.shape), quat)
+        ref_x = augment(tab.pos, r_ref, z.rot_weight)
+        meas_x = augment(pos, r_meas, z.rot_weight)
+        ref_t = np.hstack([tab.tangent, z.rot_weight * tab.rot_tangent])
+        ref_t /= np.maximum(np.linalg.norm(ref_t, axis=1, keepdims=True), 1e-12)
+        kappa = align("projection", ref_x, meas_x, ref_tan=ref_t)
+    else:
+        kappa = align(method, tab.pos, pos, ref_phase=s, meas_phase=cyc.phase, ref_tan=tab.tangent)
+    p_m = sample_at(pos, kappa)
+    q_m = Q.normalize(sample_at(quat, kappa))
+    q_m = np.where(np.sum(q_m * tab.quat, axis=1, keepdims=True) < 0, -q_m, q_m)
+    nu_m = sample_at(cyc.nu, kappa)
+    nuh_m = sample_at(cyc.nu_h, kappa)
+    stopped = stop_mask(cyc.t, cyc.nu, cyc.nu_c, cyc.nu_h, stop_fraction=z.stop_fraction, margin_s=z.stop_margin)
+    # a grid phase is suspended when any masked sample lies between its aligned index and the next one's
+    st_idx = np.flatnonzero(stopped)
+    lo = np.floor(kappa).astype(int)
+    hi = np.ceil(np.concatenate([kappa[1:], kappa[-1:]])).astype(int)
+    if st_idx.size:
+        a = np.searchsorted(st_idx, lo, side="left")
+        c = np.searchsorted(st_idx, hi, side="right")
+        suspended = c > a
+    else:
+        suspended = np.zeros(s.size, dtype=bool)
+
+    # spatial (Eqs. 6-7, 9-10): offsets relative to the demonstrated path
+    p_tilde_old, q_tilde_old = policy.offsets()
+    p_tilde, dp = offset_update(p_tilde_old, tab.pos, p_m, z.zeta_p)
+    q_tilde, omega = quat_offset_update(q_tilde_old, tab.quat, q_m, z.zeta_o)
+    # covariances (Eqs. 13, 21) and temporal learning (Eqs. 11-12, 14)
+    sig_p = covariance_update(tab.sigma_p, dp, z.zeta_p)
+    sig_q = covariance_update(tab.sigma_q, omega, z.zeta_o)
+    nu_c_new = temporal_update(tab.nu_c, nu_m, policy.nu_prev, nuh_m, z.zeta_nu, suspended)
+    sig_nu = speed_variance_update(tab.sigma_nu, nuh_m, z.zeta_nu, suspended)
+    nu_prev = np.where(suspended, tab.nu_c if policy.nu_prev is None else policy.nu_prev, nu_m)
+
+    ridge = z.ridge
+    new = replace(
+        policy,
+        w_pos=b.fit(s, p_tilde, ridge),
+        w_rot=b.fit(s, Q.log(np.where(q_tilde[:, 3:4] < 0, -q_tilde, q_tilde)), ridge),
+        w_nu=b.fit(s, nu_c_new - 1.0, ridge),
+        w_sigma_p=b.fit(s, sym_to_vec(sig_p), ridge),
+        w_sigma_nu=b.fit(s, sig_nu, ridge),
+        w_sigma_q=b.fit(s, sym_to_vec(sig_q), ridge),
+        nu_prev=nu_prev,
+        cycles=policy.cycles + 1,
+        history=list(policy.history),
+    )
+    diag = {
+        "kappa": kappa, "p_m": p_m, "dp": dp, "omega": omega, "nu_m": nu_m, "nu_h": nuh_m,
+        "suspended": suspended, "stopped_samples": stopped, "reference": tab.pos,
+    }
+    return new, diag

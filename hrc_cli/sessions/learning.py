@@ -1,0 +1,427 @@
+"""``hrc collaborate`` learning cycles (seed 001): demonstrate once, then learn path, speed and stiffness.
+
+Cycle 0 is the demonstration: the robot is compliant (teach mode), the operator moves the object
+slowly, the recording is fitted with a Cartesian DMP (the skill; or ``--skill`` gives one). Cycles
+1..N run the policy on the control loop with speed scaling (Eqs. 2-4) and variable impedance
+(Eq. 20); after each cycle the measured motion is aligned (``--align``) and the policy updated
+(Eqs. 5-21, :mod:`hrc_cli.learn.learner`). Writes into ``out_dir``: ``cycle-NN.mcap`` per cycle,
+``policy.json`` (``"format": "hrc-policy"``), ``learning.npz`` (per-cycle arrays for the report) and
+``summary.json`` with ``"mode": "learning"``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrc_cli.control.admittance import Admittance
+from hrc_cli.control.loop import ControlLoop, StepContext
+from hrc_cli.control.safety import SafetyLimits
+from hrc_cli.drivers import open_arm
+from hrc_cli.errors import HrcError, InputError
+from hrc_cli.io.profiles import Profile
+from hrc_cli.io.recording import RecordingWriter
+from hrc_cli.learn.learner import LearningRates, learn_cycle
+from hrc_cli.learn.metrics import distance_measure, max_deviation, normalised_path_length, point_to_polyline
+from hrc_cli.learn.policy import FORMAT as POLICY_FORMAT
+from hrc_cli.learn.policy import Policy, load_policy, skill_id
+from hrc_cli.learn.stiffness import StiffnessBounds
+from hrc_cli.motion.trajectory import Trajectory
+from hrc_cli.sessions import SessionArgs
+from hrc_cli.sessions.learning_control import CompliantDemo, LearningHooks, PolicyReference, SpeedScaling
+from hrc_cli.ui import to_json
+
+MODE = "learning"
+SEGMENTS = {"start": (0.0, 0.1), "middle": (0.4, 0.6), "end": (0.9, 1.0)}  # of normalised path length
+COLUMNS = ("cycle", "duration (s)", "mean nu", "max nu", "deviation max (mm)", "distance measure",
+           "K lateral (N/m)", "stops")
+
+
+class LearningConfig:
+    """``[learning]`` (rates, grid, RBFs, initial variances), ``[speed_scaling]``, ``[stiffness]``."""
+
+    def __init__(self, profile: Profile) -> None:
+        s = profile.section("learning")
+        self.rates = LearningRates.from_profile(profile)
+        self.scaling = SpeedScaling.from_profile(profile)
+        self.bounds = StiffnessBounds.from_profile(profile)
+        self.grid = s.int("grid", 300, min=20, max=5000)
+        self.n_basis = s.int("n_basis", 40, min=3, max=500)
+        self.initial_variance = s.float("initial_variance", 2.5e-5, min=0.0, max=1.0)
+        self.initial_rot_variance = s.float("initial_rot_variance", 0.01, min=0.0, max=10.0)
+        self.settle = s.float("settle", 0.3, min=0.0, max=10.0)
+        self.max_cycle_time = s.float("max_cycle_time", 60.0, min=1.0, max=3600.0)
+        self.demo_speed_threshold = s.float("demo_speed_threshold", 0.003, min=0.0, max=1.0)
+        self.demo_damping = s.float("demo_damping", 30.0, min=1.0, max=1e4)
+
+
+def run(args: SessionArgs) -> dict[str, Any]:
+    """Run the demonstration and ``args.cycles`` learning cycles; returns (and writes) the summary."""
+    profile, ui = args.profile, args.ui
+    cfg = LearningConfig(profile)
+    if args.align not in ("projection", "dtw", "phase"):
+        raise InputError(f"--align must be projection, dtw or phase, got {args.align!r}")
+    out = Path(args.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    kind = _scenario_kind(profile, args.driver)
+    options: dict[str, Any] = {"seed": args.seed}
+    if args.task:
+        options["task"] = args.task
+    if args.realtime:
+        options["realtime"] = True
+    if args.driver == "sim":
+        from hrc_cli.drivers.sim.operator import operator_from_profile
+
+        options["operator"] = operator_from_profile(profile, seed=args.seed, kind=kind)
+    else:
+        options = {k: v for k, v in (("host", args.host), ("ft", args.ft)) if v is not None}
+    arm = open_arm(args.driver, profile, **options)
+    limits = SafetyLimits.from_profile(profile)
+    wall0 = time.perf_counter()
+    rows: list[list[Any]] = []
+    per_cycle: list[dict[str, Any]] = []
+    arrays: dict[str, Any] = {}
+    with arm:
+        tcp_site = getattr(getattr(arm, "task", None), "tcp", "tool")
+        intended = _intended_path(profile, kind, tcp_site)
+        policy, demo_info = _initial_policy(args, arm, limits, cfg, kind, out)
+        arrays["demo_pos"] = demo_info.get("pos", np.zeros((0, 3)))
+        with _LiveTable(ui) as live:
+            for cycle in range(1, args.cycles + 1):
+                policy, row, info, arr = _cycle(args, arm, limits, cfg, policy, cycle, intended, out, kind)
+                rows.append(row)
+                per_cycle.append(info)
+                for k, v in arr.items():
+                    arrays[f"c{cycle:02d}_{k}"] = v
+                policy.history.append(info)
+                policy.save(out / "policy.json")
+                live.add(row)
+    final = _final_metrics(profile, kind, policy, intended, per_cycle, tcp_site)
+    arrays["final_u"] = final.pop("_u")
+    arrays["final_nu_c"] = final.pop("_nu_c")
+    arrays["final_nu_pref"] = final.pop("_nu_pref")
+    arrays["final_kdiag"] = final.pop("_kdiag")
+    arrays["final_pos"] = policy.tables().pos
+    if intended is not None:
+        arrays["intended"] = intended
+    np.savez_compressed(out / "learning.npz", **arrays)
+    summary = {
+        "mode": MODE,
+        "driver": args.driver,
+        "profile": str(profile.path),
+        "scenario": kind,
+        "align": args.align,
+        "seed": args.seed,
+        "cycles": args.cycles,
+        "tcp_site": tcp_site,
+        "skill": {k: v for k, v in policy.skill.items() if k != "dmp"},
+        "demonstration": {k: v for k, v in demo_info.items() if k != "pos"},
+        "per_cycle": per_cycle,
+        "final": final,
+        "files": {
+            "policy": str(out / "policy.json"),
+            "recordings": [str(out / f"cycle-{c:02d}.mcap") for c in range(0 if demo_info.get("recorded") else 1, args.cycles + 1)],
+            "arrays": str(out / "learning.npz"),
+        },
+        "wall_s": time.perf_counter() - wall0,
+    }
+    (out / "summary.json").write_text(to_json(summary))
+    _print_final(ui, summary)
+    return summary
+
+
+# --- set-up ----------------------------------------------------------------------------------------
+
+
+def _scenario_kind(profile: Profile, driver: str) -> str:
+    """The simulated operator's scenario kind: ``[collaborate] kind`` (default ``rod-cycles``)."""
+    if driver != "sim":
+        return "real"
+    import hrc_cli.drivers.sim.scenario_rod  # noqa: F401  (registers the rod-cycles kind)
+    from hrc_cli.drivers.sim.scenarios import SCENARIOS, scenario_kind
+
+    sec = profile.section("collaborate")
+    kind = sec.str("kind", "rod-cycles")
+    if kind not in SCENARIOS:
+        raise sec.error("kind", f"unknown scenario kind {kind!r} (known: {', '.join(sorted(SCENARIOS))})")
+    return scenario_kind(profile, kind)
+
+
+def _intended_path(profile: Profile, kind: str, tcp_site: str) -> np.ndarray | None:
+    """The operator's intended path (no per-cycle variability) for the arm's TCP site, when known."""
+    if kind != "rod-cycles":
+        return None
+    from hrc_cli.drivers.sim.scenario_rod import nominal_path
+
+    return nominal_path(profile, site=tcp_site)
+
+
+def _initial_policy(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfig, kind: str,
+                    out: Path) -> tuple[Policy, dict[str, Any]]:
+    """From ``--skill`` (a policy to continue, or a skill file) or a demonstration in cycle 0."""
+    if args.skill is not None:
+        return _policy_from_file(Path(args.skill), args, kind, cfg)
+    from hrc_cli.motion.dmp import CartesianDMP, DmpParams
+
+    traj, info = _demonstrate(args, arm, limits, cfg, out)
+    try:
+        dmp = CartesianDMP.fit(traj, DmpParams.from_profile(args.profile))
+    except ValueError as exc:
+        raise HrcError(f"the demonstration could not be fitted: {exc}") from None
+    nominal = dmp.rollout(dt=0.005)
+    dmp_dict = dmp.to_dict()
+    skill = {"name": f"{kind}-demo", "id": skill_id(dmp_dict), "task": kind, "source": "demonstration (cycle 0)",
+             "dmp": dmp_dict}
+    pol = Policy.initial(skill, nominal, alpha_x=dmp.params.alpha_x, n_basis=cfg.n_basis, grid=cfg.grid,
+                         bounds=cfg.bounds, initial_variance=cfg.initial_variance,
+                         initial_rot_variance=cfg.initial_rot_variance)
+    info["fit_rmse_mm"] = 1000.0 * float(np.sqrt(np.mean(np.sum(
+        (np.column_stack([np.interp(traj.t - traj.t[0], nominal.t, nominal.pos[:, k]) for k in range(3)]) - traj.pos) ** 2,
+        axis=1))))
+    return pol, info
+
+
+def _policy_from_file(path: Path, args: SessionArgs, kind: str, cfg: LearningConfig) -> tuple[Policy, dict[str, Any]]:
+    if not path.exists():
+        raise InputError(f"skill file not found: {path}")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: not a JSON skill or policy file ({exc})") from None
+    if isinstance(data, dict) and data.get("format") == POLICY_FORMAT:
+        pol = load_policy(path)
+        if pol.skill.get("task") != kind:
+            raise InputError(
+                f"{path}: policy was learned for skill {pol.skill.get('name')!r} (task {pol.skill.get('task')!r}), "
+                f"not for this profile's scenario {kind!r}"
+            )
+        return pol, {"source": str(path), "continued_from_cycle": pol.cycles}
+    from hrc_cli.motion.dmp import CartesianDMP
+
+    try:
+        dmp_d = data.get("dmp", data) if isinstance(data, dict) else None
+        dmp = CartesianDMP.from_dict(dmp_d)  # type: ignore[arg-type]
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise InputError(f"{path}: not a skill or policy file this hrc reads ({type(exc).__name__}: {exc})") from None
+    nominal = dmp.rollout(dt=0.005)
+    skill = {"name": path.stem, "id": skill_id(dmp.to_dict()), "task": kind, "source": str(path), "dmp": dmp.to_dict()}
+    pol = Policy.initial(skill, nominal, alpha_x=dmp.params.alpha_x, n_basis=cfg.n_basis, grid=cfg.grid,
+                         bounds=cfg.bounds, initial_variance=cfg.initial_variance,
+                         initial_rot_variance=cfg.initial_rot_variance)
+    return pol, {"source": str(path)}
+
+
+def _demonstrate(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfig, out: Path) -> tuple[Trajectory, dict[str, Any]]:
+    """Cycle 0: robot compliant in translation (:class:`CompliantDemo`), the operator moves the object;
+    returns the motion trimmed to where it moves."""
+    arm.begin_episode(0)
+    t_rows: list[float] = []
+    p_rows: list[np.ndarray] = []
+    q_rows: list[np.ndarray] = []
+    v_rows: list[float] = []
+
+    def collect(ctx: StepContext) -> None:
+        st = ctx.state
+        t_rows.append(float(st.t))
+        p_rows.append(st.pos)
+        q_rows.append(st.quat)
+        v_rows.append(float(np.linalg.norm(st.lin_vel)))
+
+    def finished(ctx: StepContext) -> bool:
+        gt = ctx.ground_truth or {}
+        return bool(gt.get("done", 0.0)) and v_rows[-1] < cfg.demo_speed_threshold
+
+    meta = {"profile": str(args.profile.path), "cycle": "0", "mode": "demonstration", "seed": str(args.seed)}
+    st0 = arm.state()
+    demo = CompliantDemo(st0.pos, st0.quat, cfg.demo_damping)
+    with RecordingWriter(out / "cycle-00.mcap", metadata=meta) as rec:
+        loop = ControlLoop(arm, limits, mode="servo", recorder=rec, before_command=[demo.before_command],
+                           after_step=[collect], realtime=args.realtime)
+        res = loop.run(demo, duration=cfg.max_cycle_time, stop_when=finished)
+    if res.stop_reason:
+        raise HrcError(f"demonstration stopped: {res.stop_reason}")
+    t = np.asarray(t_rows)
+    pos = np.asarray(p_rows)
+    v = np.asarray(v_rows)
+    moving = np.flatnonzero(v > cfg.demo_speed_threshold)
+    if moving.size < 10:
+        raise HrcError("the demonstration did not move (no operator at the handle?)")
+    a, b = int(moving[0]), int(moving[-1]) + 1
+    traj = Trajectory(t[a:b] - t[a], pos[a:b], np.asarray(q_rows)[a:b], meta={"source": "demonstration"})
+    info = {"duration_s": float(traj.duration), "samples": len(traj), "recorded": True, "pos": pos[a:b],
+            "stop_reason": res.stop_reason}
+    return traj, info
+
+
+# --- one cycle -------------------------------------------------------------------------------------
+
+
+def _cycle(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfig, policy: Policy, cycle: int,
+           intended: np.ndarray | None, out: Path, kind: str) -> tuple[Policy, list[Any], dict[str, Any], dict[str, np.ndarray]]:
+    arm.begin_episode(cycle)
+    tab = policy.tables()
+    ref = PolicyReference(tab, policy.tau, policy.alpha_x)
+    start_gap = float(np.linalg.norm(arm.state().pos - tab.pos[0]))
+    if start_gap > 0.005:
+        args.ui.warn(f"cycle {cycle}: the arm is {1000 * start_gap:.1f} mm from the policy's start")
+    meta = {"profile": str(args.profile.path), "cycle": str(cycle), "mode": MODE, "align": args.align,
+            "seed": str(args.seed), "scenario": kind}
+    with RecordingWriter(out / f"cycle-{cycle:02d}.mcap", metadata=meta) as rec:
+        hooks = LearningHooks(ref, cfg.scaling, stop_fraction=cfg.rates.stop_fraction, recorder=rec)
+        adm = Admittance.from_profile(args.profile)
+        loop = ControlLoop(arm, limits, mode="servo", admittance=adm, recorder=rec, realtime=args.realtime,
+                           speed_scaling=hooks.speed_scaling, before_command=[hooks.before_command],
+                           after_step=[hooks.after_step])
+        res = loop.run(ref, settle=cfg.settle, duration=min(cfg.max_cycle_time, 6.0 * policy.tau + 10.0))
+    if res.stop_reason:
+        raise HrcError(f"cycle {cycle} stopped: {res.stop_reason}")
+    if not res.finished:
+        raise HrcError(f"cycle {cycle} did not reach the end of the path within {res.duration:.1f} s")
+    samples = hooks.samples()
+    new, diag = learn_cycle(policy, samples, args.align, cfg.rates)
+    new_tab = new.tables()
+    stops = _count_runs(diag["stopped_samples"])
+    nu = samples.nu
+    lateral = new_tab.kdiag[:, 1:].mean(axis=1)
+    dev = max_deviation(new_tab.pos, intended) if intended is not None else float("nan")
+    dm = distance_measure(new_tab.pos, intended) if intended is not None else float("nan")
+    info = {
+        "cycle": cycle,
+        "duration_s": float(res.duration),
+        "wall_s": float(res.wall_s),
+        "mean_nu": float(np.mean(nu)),
+        "max_nu": float(np.max(nu)),
+        "deviation_max_mm": 1000.0 * dev,
+        "distance_measure": dm,
+        "k_lateral_min": float(lateral.min()),
+        "k_lateral_max": float(lateral.max()),
+        "stops": stops,
+        "suspended_fraction": float(np.mean(diag["suspended"])),
+        "step_p99_us": res.step_stats()["p99_us"],
+        "tracking_rms_mm": 1000.0 * res.tracking()["rms_m"],
+    }
+    row = [cycle, info["duration_s"], info["mean_nu"], info["max_nu"], info["deviation_max_mm"], dm,
+           f"{info['k_lateral_min']:.0f}-{info['k_lateral_max']:.0f}", stops]
+    arr = {
+        "t": samples.t, "pos": samples.pos, "nu": samples.nu, "nu_c": samples.nu_c, "nu_h": samples.nu_h,
+        "phase": samples.phase, "speed": np.linalg.norm(hooks.array("lin_vel"), axis=1),
+        "stopped": diag["stopped_samples"], "suspended": diag["suspended"],
+        "grid_nu_c": new_tab.nu_c, "grid_kdiag": new_tab.kdiag, "grid_sigma_diag": np.einsum("gii->gi", new_tab.sigma_path),
+        "grid_sigma_nu": new_tab.sigma_nu, "grid_pos": new_tab.pos, "grid_u_path": normalised_path_length(new_tab.pos),
+    }
+    if hooks.rows["gt_pos"]:
+        arr["gt_pos"] = hooks.array("gt_pos")
+    return new, row, info, arr
+
+
+def _count_runs(mask: np.ndarray) -> int:
+    m = np.asarray(mask, dtype=bool).astype(int)
+    return int(np.sum(np.diff(np.concatenate([[0], m])) == 1))
+
+
+# --- final metrics ---------------------------------------------------------------------------------
+
+
+def _segment_mean(u: np.ndarray, values: np.ndarray, seg: tuple[float, float]) -> float:
+    sel = (u >= seg[0]) & (u <= seg[1])
+    return float(np.mean(values[sel])) if np.any(sel) else float("nan")
+
+
+def _final_metrics(profile: Profile, kind: str, policy: Policy, intended: np.ndarray | None,
+                   per_cycle: list[dict[str, Any]], tcp_site: str) -> dict[str, Any]:
+    """The issue's Must-show numbers after the last cycle (deviation, stiffness ratio, speed profile)."""
+    tab = policy.tables()
+    u = normalised_path_length(tab.pos)
+    lateral = tab.kdiag[:, 1:].mean(axis=1)
+    seg = {name: _segment_mean(u, lateral, rng) for name, rng in SEGMENTS.items()}
+    ratio = min(seg["start"], seg["end"]) / seg["middle"] if seg["middle"] > 0 else float("nan")
+    out: dict[str, Any] = {
+        "stiffness_lateral_n_per_m": seg,
+        "stiffness_ratio_ends_to_middle": ratio,
+        "stops_detected": int(sum(c["stops"] for c in per_cycle)),
+        "_u": u, "_nu_c": tab.nu_c, "_kdiag": tab.kdiag, "_nu_pref": np.full(u.size, np.nan),
+    }
+    if intended is not None:
+        out["deviation_max_mm"] = 1000.0 * max_deviation(tab.pos, intended)
+        out["deviation_mean_mm"] = 1000.0 * float(np.mean(point_to_polyline(tab.pos, intended)))
+        out["distance_measure"] = distance_measure(tab.pos, intended)
+    if kind == "rod-cycles" and per_cycle:
+        from hrc_cli.drivers.sim.scenario_rod import preferred_speed
+
+        last = per_cycle[-1]["cycle"]
+        v_pref = preferred_speed(profile, last, u)
+        du = u[1] - u[0] if u.size > 1 else 1.0
+        v_nom = np.linalg.norm(tab.dpos_du, axis=1) / policy.tau  # m/s at nu = 1
+        del du
+        nu_pref = v_pref / np.maximum(v_nom, 1e-9)
+        mid = (u >= 0.1) & (u <= 0.9)
+        rel = np.abs(tab.nu_c[mid] - nu_pref[mid]) / nu_pref[mid]
+        out["speed_profile_error_max"] = float(rel.max())
+        out["speed_profile_error_mean"] = float(rel.mean())
+        out["_nu_pref"] = nu_pref
+    return out
+
+
+# --- terminal output -------------------------------------------------------------------------------
+
+
+class _LiveTable:
+    """A rich table on stderr that grows one row per cycle (silent with --json)."""
+
+    def __init__(self, ui: Any) -> None:
+        self.ui = ui
+        self.rows: list[list[Any]] = []
+        self._live: Any = None
+
+    def _table(self) -> Any:
+        from rich.table import Table
+
+        t = Table(title="learning cycles", title_justify="left")
+        for c in COLUMNS:
+            t.add_column(c, justify="right")
+        for r in self.rows:
+            t.add_row(*(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r))
+        return t
+
+    def __enter__(self) -> _LiveTable:
+        if not self.ui.quiet:
+            from rich.live import Live
+
+            self._live = Live(self._table(), console=self.ui.err, refresh_per_second=4, transient=False)
+            self._live.__enter__()
+        return self
+
+    def add(self, row: list[Any]) -> None:
+        self.rows.append(row)
+        if self._live is not None:
+            self._live.update(self._table())
+
+    def __exit__(self, *exc: object) -> None:
+        if self._live is not None:
+            self._live.__exit__(None, None, None)
+
+
+def _print_final(ui: Any, summary: dict[str, Any]) -> None:
+    f = summary["final"]
+    rows = [
+        ["max deviation of the learned path from the intended one (mm)", _fmt(f.get("deviation_max_mm"))],
+        ["distance measure (learned vs intended)", _fmt(f.get("distance_measure"))],
+        ["lateral stiffness start / middle / end (N/m)",
+         " / ".join(_fmt(f["stiffness_lateral_n_per_m"][k]) for k in ("start", "middle", "end"))],
+        ["stiffness ratio ends : middle", _fmt(f.get("stiffness_ratio_ends_to_middle"))],
+        ["speed profile error, middle 80 % (max, relative)", _fmt(f.get("speed_profile_error_max"))],
+        ["stops detected (temporal learning suspended)", str(f.get("stops_detected"))],
+    ]
+    ui.table(f"after {summary['cycles']} cycles ({summary['align']} alignment)", ["result", "value"], rows)
+    ui.info(f"policy: {summary['files']['policy']}   summary: {Path(summary['files']['policy']).parent / 'summary.json'}")
+
+
+def _fmt(v: Any) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    return f"{v:.4g}" if isinstance(v, float) else str(v)

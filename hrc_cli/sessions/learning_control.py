@@ -1,0 +1,210 @@
+"""Runtime glue of the learning cycles: the policy as a reference source and the control-loop hooks.
+
+* :class:`PolicyReference` — the SCDMP reference (Eq. 1) of the current policy: the phase is
+  integrated (``tau ds/dt = -alpha_x nu s``), the pose read from the policy tables at that phase
+  (``p_l = p0 + p~``, Eq. 5; ``q_l = q~ * q0``, Eq. 8) and the velocity is ``dp_l/du * nu / tau``.
+* :class:`LearningHooks` — ``speed_scaling`` (Eqs. 2-4: ``nu = nu_c(s) + nu_h`` from the measured
+  wrench projected on the tangents), ``before_command`` (variable impedance: the admittance gets
+  ``K(s)``, ``D(s)`` of Eq. 20 at the current phase) and ``after_step`` (collects the samples the
+  learner needs and records ``/learning/state``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from hrc_cli.control.loop import Reference, StepContext
+from hrc_cli.learn.learner import CycleSamples
+from hrc_cli.learn.policy import PolicyTables
+from hrc_cli.learn.speed import human_speed_factor, speed_factor
+from hrc_cli.motion import quaternion as Q
+
+LEARNING_STATE_FIELDS = ("phase", "nu", "nu_c", "nu_h", "k_t", "k_n", "k_b", "stopping")
+
+
+class SpeedScaling:
+    """``[speed_scaling]`` of Eq. 4: gains, sigmoid slope and dead bands, ceiling of nu."""
+
+    def __init__(self, nu_p: float = 0.1, nu_o: float = 0.5, a: float = 2.0, force_deadband: float = 1.0,
+                 torque_deadband: float = 0.2, nu_max: float = 3.0) -> None:
+        self.nu_p, self.nu_o, self.a = nu_p, nu_o, a
+        self.force_deadband, self.torque_deadband, self.nu_max = force_deadband, torque_deadband, nu_max
+
+    @classmethod
+    def from_profile(cls, profile: Any) -> SpeedScaling:
+        s = profile.section("speed_scaling")
+        d = cls()
+        return cls(
+            nu_p=s.float("nu_p", d.nu_p, min=0.0, max=100.0),
+            nu_o=s.float("nu_o", d.nu_o, min=0.0, max=1000.0),
+            a=s.float("sigmoid_a", d.a, min=0.0, max=1000.0),
+            force_deadband=s.float("force_deadband", d.force_deadband, min=0.0, max=100.0),
+            torque_deadband=s.float("torque_deadband", d.torque_deadband, min=0.0, max=100.0),
+            nu_max=s.float("nu_max", d.nu_max, min=0.1, max=20.0),
+        )
+
+
+class PolicyReference:
+    """Reference source over the policy tables; ``next(dt, nu)`` once per control period."""
+
+    def __init__(self, tables: PolicyTables, tau: float, alpha_x: float) -> None:
+        self.tab = tables
+        self.tau = float(tau)
+        self.alpha_x = float(alpha_x)
+        self.g = int(tables.u.size)
+        self.s = 1.0
+        self.x = 0.0  # fractional grid index
+        self._pos = tables.pos.tolist()
+        self._quat = tables.quat.tolist()
+        self._dpos = tables.dpos_du.tolist()
+        self._rot = tables.rot_du.tolist()
+
+    def _row(self) -> tuple[int, float]:
+        i = min(int(self.x), self.g - 2)
+        return i, self.x - i
+
+    def _lerp(self, rows: list[list[float]], i: int, w: float) -> np.ndarray:
+        a, b = rows[i], rows[i + 1]
+        return np.array([a[k] + w * (b[k] - a[k]) for k in range(len(a))])
+
+    def at(self, table: np.ndarray) -> np.ndarray:
+        """Any per-grid table linearly interpolated at the current phase."""
+        i, w = self._row()
+        return table[i] * (1.0 - w) + table[i + 1] * w
+
+    @property
+    def done(self) -> bool:
+        return self.x >= self.g - 1 - 1e-9
+
+    def next(self, dt: float, nu: float) -> Reference:
+        end = math.exp(-self.alpha_x)
+        self.s = max(self.s * math.exp(-self.alpha_x * nu * dt / self.tau), end)
+        u = min(-math.log(self.s) / self.alpha_x, 1.0)
+        self.x = u * (self.g - 1)
+        i, w = self._row()
+        pos = self._lerp(self._pos, i, w)
+        quat = Q.normalize(self._lerp(self._quat, i, w))
+        done = self.done
+        rate = 0.0 if done else nu / self.tau
+        lin = self._lerp(self._dpos, i, w) * rate
+        ang = self._lerp(self._rot, i, w) * rate
+        return Reference(pos, quat, lin, ang, self.s, done)
+
+
+class LearningHooks:
+    """Speed scaling, variable stiffness and sample collection for one cycle."""
+
+    def __init__(self, ref: PolicyReference, scaling: SpeedScaling, *, stop_fraction: float = 0.3,
+                 recorder: Any | None = None, learn_speed: bool = True) -> None:
+        self.ref = ref
+        self.sc = scaling
+        self.rec = recorder
+        self.stop_fraction = stop_fraction
+        self.learn_speed = learn_speed
+        tab = ref.tab
+        self._k = tab.stiffness
+        self._d = tab.damping
+        self._kr = tab.rot_stiffness
+        self._kd = tab.kdiag
+        self.rows: dict[str, list[Any]] = {k: [] for k in ("t", "pos", "quat", "nu", "nu_c", "nu_h", "phase", "gt_pos",
+                                                           "gt_quat", "gt_intention", "force", "lin_vel", "k")}
+        self._nu_c = 1.0
+        self._nu_h = 0.0
+
+    # --- loop hooks ------------------------------------------------------------------------------
+
+    def speed_scaling(self, ctx: StepContext) -> float:
+        """Eqs. 2-4 at the current phase (before the reference advances)."""
+        w = ctx.state.wrench
+        tp = self.ref.at(self.ref.tab.tangent)
+        tr = self.ref.at(self.ref.tab.rot_tangent)
+        self._nu_c = float(self.ref.at(self.ref.tab.nu_c))
+        self._nu_h = human_speed_factor(
+            w[:3], w[3:], tp, tr, nu_p=self.sc.nu_p, nu_o=self.sc.nu_o, a=self.sc.a,
+            force_deadband=self.sc.force_deadband, torque_deadband=self.sc.torque_deadband,
+        )
+        return speed_factor(self._nu_c, self._nu_h, self.sc.nu_max)
+
+    def before_command(self, ctx: StepContext) -> None:
+        """Variable impedance: K(s), D(s) (Eq. 20 and matching damping) into the loop's admittance."""
+        adm = ctx.loop.admittance
+        if adm is None:
+            return
+        adm.set_stiffness(self.ref.at(self._k), self.ref.at(self._d))
+        adm.set_rot_stiffness(float(self.ref.at(self._kr)))
+
+    def after_step(self, ctx: StepContext) -> None:
+        st = ctx.state
+        r = self.rows
+        r["t"].append(float(st.t))
+        r["pos"].append(st.pos)
+        r["quat"].append(st.quat)
+        r["nu"].append(ctx.nu)
+        r["nu_c"].append(self._nu_c)
+        r["nu_h"].append(self._nu_h)
+        r["phase"].append(self.ref.s)
+        r["force"].append(st.wrench[:3])
+        r["lin_vel"].append(st.lin_vel)
+        kd = self.ref.at(self._kd)
+        r["k"].append(kd)
+        gt = ctx.ground_truth
+        if gt is not None and "pos" in gt:
+            r["gt_pos"].append(np.asarray(gt["pos"], dtype=float))
+            r["gt_quat"].append(np.asarray(gt.get("quat", Q.IDENTITY), dtype=float))
+            r["gt_intention"].append(float(gt.get("intention", float("nan"))))
+        if self.rec is not None:
+            stopping = float(ctx.nu < self.stop_fraction * self._nu_c and self._nu_h < 0.0)
+            self.rec.scalars("/learning/state", float(st.t), {
+                "phase": self.ref.s, "nu": ctx.nu, "nu_c": self._nu_c, "nu_h": self._nu_h,
+                "k_t": float(kd[0]), "k_n": float(kd[1]), "k_b": float(kd[2]), "stopping": stopping,
+            })
+
+    # --- results ---------------------------------------------------------------------------------
+
+    def samples(self) -> CycleSamples:
+        r = self.rows
+        return CycleSamples(
+            t=np.asarray(r["t"]), pos=np.asarray(r["pos"]), quat=np.asarray(r["quat"]), nu=np.asarray(r["nu"]),
+            nu_c=np.asarray(r["nu_c"]), nu_h=np.asarray(r["nu_h"]), phase=np.asarray(r["phase"]),
+        )
+
+    def array(self, key: str) -> np.ndarray:
+        return np.asarray(self.rows[key], dtype=float)
+
+
+class CompliantDemo:
+    """Cycle 0 on a position-controlled arm: compliant in translation, holding the orientation.
+
+    The paper's robot starts "compliant in all degrees of freedom". A long rod gripped at one end
+    turns a few degrees under the operator's lateral force (``r x F`` with r ~ 1 m) when the
+    orientation is compliant too, and a rod a few degrees off does not go back into a 4 mm groove; so
+    we make the demonstration compliant in translation only: a pure damping admittance
+    ``v = deadband(F) / D`` (``[learning] demo_damping``, N s/m) while the orientation is held at the
+    start. ``reference`` is a :class:`ReferenceSource` for the loop; ``before_command`` sets the command.
+    """
+
+    def __init__(self, start_pos: np.ndarray, start_quat: np.ndarray, damping: float, deadband: float = 1.0) -> None:
+        self.pos = np.asarray(start_pos, dtype=float).copy()
+        self.quat = np.asarray(start_quat, dtype=float).copy()
+        self.d = float(damping)
+        self.deadband = float(deadband)
+        self.vel = np.zeros(3)
+        self.k = 0
+
+    def next(self, dt: float, nu: float) -> Reference:
+        return Reference(self.pos.copy(), self.quat.copy(), self.vel.copy(), np.zeros(3), float("nan"), False)
+
+    def before_command(self, ctx: StepContext) -> None:
+        self.k += 1
+        f = np.asarray(ctx.state.wrench[:3], dtype=float)
+        if self.k <= 10:  # the first readings after start-up are not the operator's (sensor zeroing)
+            f = np.zeros(3)
+        n = float(np.linalg.norm(f))
+        f = f * ((n - self.deadband) / n) if n > self.deadband else np.zeros(3)
+        self.vel = f / self.d
+        self.pos = self.pos + ctx.loop.period * self.vel
+        ctx.command_pos = self.pos.copy()
+        ctx.command_quat = self.quat.copy()
