@@ -337,3 +337,28 @@ def test_begin_episode_resets_operator_and_goes_home(profile):
     assert op.resets == [3]
     assert np.linalg.norm(arm.state().pos - home) < 1e-9
     assert arm.mode == "servo"
+
+
+def test_impedance_push_deflects_by_force_over_stiffness(profile):
+    # ANCHORS.md: a 20 N push against 1000 N/m moves the tool ~20 mm (21.6 mm measured there).
+    push = ConstantWrench(force=(0.0, 0.0, -20.0), t_on=0.3)
+    arm = _arm(profile, push)
+    s0 = arm.state()
+    k = np.array([1000.0, 1000.0, 1000.0, 50.0, 50.0, 50.0])
+    for _ in range(round(0.3 / arm.period)):
+        arm.impedance(s0.pos, s0.quat, stiffness=k)
+        arm.wait_period()
+    assert np.linalg.norm(arm.state().pos - s0.pos) < 1e-4  # holds its pose unloaded
+    _run(arm, 1.5)
+    s = arm.state()
+    assert arm.mode == "impedance" and arm.healthy() is None
+    dz = s.pos[2] - s0.pos[2]
+    assert dz == pytest.approx(-0.020, rel=0.05)
+    assert np.linalg.norm(s.pos[:2] - s0.pos[:2]) < 1e-3
+    assert np.linalg.norm(s.lin_vel) < 3e-3  # settled
+    # softer spring, twice the deflection
+    arm.impedance(s0.pos, s0.quat, stiffness=np.array([500.0, 500.0, 500.0, 50.0, 50.0, 50.0]))
+    _run(arm, 1.5)
+    assert arm.state().pos[2] - s0.pos[2] == pytest.approx(-0.040, rel=0.05)
+    with pytest.raises(InputError):
+        arm.impedance(s0.pos, s0.quat, stiffness=np.full(6, -1.0))

@@ -42,7 +42,7 @@ import numpy as np
 from hrc_cli.drivers.base import Arm, ArmState
 from hrc_cli.drivers.sim.model import JOINT_NAMES, TORQUE_LIMIT, SimModel, load_model
 from hrc_cli.errors import DeviceError, InputError
-from hrc_cli.io.profiles import Profile
+from hrc_cli.io.profiles import Profile, Section
 
 _G = 9.81
 
@@ -112,6 +112,8 @@ class ControlParams:
     stop_decel_ang: float = 4.0
     max_joint_speed: float = 3.2
     reset_on_episode: bool = True
+    impedance_stiffness: tuple[float, ...] = (1000.0, 1000.0, 1000.0, 50.0, 50.0, 50.0)
+    impedance_damping: tuple[float, ...] = (200.0, 200.0, 200.0, 8.0, 8.0, 8.0)
 
     @classmethod
     def from_profile(cls, profile: Profile) -> ControlParams:
@@ -127,10 +129,19 @@ class ControlParams:
             stop_decel_ang=s.float("stop_decel_ang", d.stop_decel_ang, min=0.01),
             max_joint_speed=s.float("max_joint_speed", d.max_joint_speed, min=0.1),
             reset_on_episode=s.bool("reset_on_episode", d.reset_on_episode),
+            impedance_stiffness=_nonneg6(s, "impedance_stiffness", d.impedance_stiffness),
+            impedance_damping=_nonneg6(s, "impedance_damping", d.impedance_damping),
         )
 
 
-_TEACH, _SERVO, _SPEED, _STOP = "teach", "servo", "speed", "stop"
+def _nonneg6(s: Section, key: str, default: tuple[float, ...]) -> tuple[float, ...]:
+    v = s.vector(key, 6, list(default))
+    if np.any(v < 0):
+        raise s.error(key, "must be >= 0")
+    return tuple(float(x) for x in v)
+
+
+_TEACH, _SERVO, _SPEED, _STOP, _IMPEDANCE = "teach", "servo", "speed", "stop", "impedance"
 
 
 class SimArm(Arm):
@@ -189,6 +200,7 @@ class SimArm(Arm):
         self._r_local_t = tuple(float(x) for x in self._r_local)
         self._nu = int(self.model.nu)
         self._limits = [tuple(r) for r in self.model.jnt_range[: self._nu].tolist()]
+        self._bounds = [(lo + 1e-3, hi - 1e-3, sat) for (lo, hi), sat in zip(self._limits, _SAT, strict=True)]
         self._checks = 0
         self._step = 0
         self._state: ArmState | None = None
@@ -197,6 +209,8 @@ class SimArm(Arm):
         self._hquat4 = np.zeros(4)
         self._hvel6 = np.zeros(6)
         self._xfrc_h = np.zeros(6)
+        self._hpos = np.zeros(3)
+        self._hmat = np.zeros(9)
         self._pinv = np.zeros((self.model.nv, 6))
         self._pinv_age = 0
         self._qbuf1 = np.zeros(4)
@@ -207,6 +221,10 @@ class SimArm(Arm):
         self._hi = self.model.jnt_range[: self._nu, 1].copy()
         c = self.ctl
         self._teach_d = np.array([c.teach_damping_lin] * 3 + [c.teach_damping_ang] * 3)
+        self._imp_k = np.asarray(c.impedance_stiffness, dtype=float).copy()
+        self._imp_d = np.asarray(c.impedance_damping, dtype=float).copy()
+        self._imp_e = np.zeros(6)
+        self._imp_v = np.zeros(6)
         self._jac = np.zeros((6, self.model.nv))
         self._vel6 = np.zeros(6)
         self._quat4 = np.zeros(4)
@@ -279,6 +297,8 @@ class SimArm(Arm):
         d.qpos[:] = self.sm.home_q
         mujoco.mj_forward(m, d)
         self._xfrc_h = d.xfrc_applied[self.handle_body]
+        self._hpos = d.site_xpos[self.handle_site]
+        self._hmat = d.site_xmat[self.handle_site]
         self._step = 0
         self._state = None
         self._gains_from_inertia()
@@ -324,16 +344,23 @@ class SimArm(Arm):
             self._hold_here()
 
     def servo_pose(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        self._set_target(pos, quat, _SERVO)
+        if self._mode != _SERVO:
+            self._mode = _SERVO
+            self._set_gains(True)
+
+    def _set_target(self, pos: np.ndarray, quat: np.ndarray, mode: str) -> None:
+        """Store a commanded pose; its velocity (feed-forward) is the change since the last one."""
         d = self._need()
         px, py, pz = (float(v) for v in pos)
         x, y, z, w = (float(v) for v in quat)
         n = math.sqrt(x * x + y * y + z * z + w * w)
         if not (math.isfinite(px + py + pz) and math.isfinite(n) and n > 1e-9):
-            raise InputError("servo_pose: the commanded pose must be finite with a non-zero quaternion")
+            raise InputError("the commanded pose must be finite with a non-zero quaternion")
         q = np.array((w / n, x / n, y / n, z / n))
         p = np.array((px, py, pz))
         t = float(d.time)
-        if self._mode == _SERVO and self._cmd_t < t <= self._cmd_t + 2.5 * self._period:
+        if self._mode == mode and self._cmd_t < t <= self._cmd_t + 2.5 * self._period:
             dt = t - self._cmd_t
             self._cmd_lin = (p - self._cmd_pos) / dt
             if float(q @ self._cmd_quat) < 0.0:
@@ -344,9 +371,6 @@ class SimArm(Arm):
             self._cmd_ang = _ZERO3
         self._cmd_pos, self._cmd_quat, self._cmd_t = p, q, t
         self._ff_pending = True
-        if self._mode != _SERVO:
-            self._mode = _SERVO
-            self._set_gains(True)
 
     def speed(self, lin_vel: np.ndarray, ang_vel: np.ndarray) -> None:
         self._need()
@@ -358,6 +382,38 @@ class SimArm(Arm):
             self._hold_here()
         self._mode = _SPEED
         self._cmd_lin, self._cmd_ang = lin, ang
+
+    def impedance(
+        self,
+        pos: np.ndarray,
+        quat: np.ndarray,
+        stiffness: np.ndarray | None = None,
+        damping: np.ndarray | None = None,
+    ) -> None:
+        """Sim extra (not in :class:`Arm`): Cartesian impedance about the pose, at the TCP.
+
+        ``w = K e - D v`` with ``e = [p* - p; rotvec(q* conj(q))]`` and the TCP twist ``v``, applied
+        as joint torques ``J^T w`` (gravity compensated, joint servo off), like a torque-controlled
+        arm (the Panda of seeds 001/002). ``stiffness``/``damping``: 6 values (N/m ×3, N·m/rad ×3;
+        N·s/m ×3, N·m·s/rad ×3), or None to keep the current ones (``[sim] impedance_stiffness``,
+        ``impedance_damping`` at first). A static push ``F`` deflects the TCP by ``F / K``.
+        """
+        self._set_target(pos, quat, _IMPEDANCE)
+        for name, value in (("stiffness", stiffness), ("damping", damping)):
+            if value is None:
+                continue
+            arr = np.asarray(value, dtype=float).reshape(-1)
+            if arr.shape != (6,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise InputError(f"impedance: {name} must be 6 finite values >= 0")
+            if name == "stiffness":
+                if np.any(arr[:3] > 2e4) or np.any(arr[3:] > 2e3):
+                    raise InputError("impedance: stiffness above 20000 N/m or 2000 N·m/rad; use servo_pose")
+                self._imp_k = arr
+            else:
+                self._imp_d = arr
+        if self._mode != _IMPEDANCE:
+            self._mode = _IMPEDANCE
+            self._set_gains(False)
 
     def wait_period(self) -> None:
         m, d = self.model, self._need()
@@ -371,20 +427,20 @@ class SimArm(Arm):
         hs = self.handle_site
         xfrc = self._xfrc_h
         vel6, quat4 = self._hvel6, self._hquat4
-        sxpos, sxmat = d.site_xpos, d.site_xmat
+        hpos, hmat = self._hpos, self._hmat
         for k in range(self.n_sub):
             if k:
                 mujoco.mj_step1(m, d)
             else:
                 self._control()
             if op is not None:
-                mujoco.mju_mat2Quat(quat4, sxmat[hs])
+                mujoco.mju_mat2Quat(quat4, hmat)
                 mujoco.mj_objectVelocity(m, d, _SITE, hs, vel6, 0)
                 w, x, y, z = quat4.tolist()
                 v = vel6.tolist()
                 try:
                     f, tau = op.wrench(
-                        d.time, sxpos[hs].copy(), np.array((x, y, z, w)), np.array(v[3:]), np.array(v[:3])
+                        d.time, hpos.copy(), np.array((x, y, z, w)), np.array(v[3:]), np.array(v[:3])
                     )
                     xfrc[:3] = f
                     xfrc[3:] = tau
@@ -544,6 +600,18 @@ class SimArm(Arm):
             v *= self._teach_d
             d.qfrc_applied[:] = -(jac.T @ v)
             return
+        if mode == _IMPEDANCE:
+            mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.tcp_site)
+            err = self._imp_e
+            err[:] = self._pose_error()
+            if self._ff_pending:  # moving target: damp the velocity error, not the velocity
+                self._ff_pending = False
+                self._imp_v[:3], self._imp_v[3:] = self._cmd_lin, self._cmd_ang
+            else:
+                self._imp_v[:] = 0.0
+            w = self._imp_k * err - self._imp_d * (jac @ d.qvel - self._imp_v)
+            d.qfrc_applied[:] = jac.T @ w
+            return
         per = self._period
         if mode == _SERVO:
             if self._ff_pending:
@@ -567,26 +635,11 @@ class SimArm(Arm):
             self._pinv = jac.T @ np.linalg.inv(a)
             self._pinv_age = _PINV_EVERY
         self._pinv_age -= 1
-        # Pose error [p* - p; rotvec(q* conj(q))] (world frame) in scalar arithmetic.
-        cur = self._quat4
-        mujoco.mju_mat2Quat(cur, d.site_xmat[self.tcp_site])
-        bw, bx, by, bz = cur.tolist()
-        aw, ax, ay, az = self._cmd_quat.tolist()
-        # q* conj(q): conj(q) = (bw, -bx, -by, -bz)
-        dw = aw * bw + ax * bx + ay * by + az * bz
-        dx = -aw * bx + ax * bw - ay * bz + az * by
-        dy = -aw * by + ay * bw - az * bx + ax * bz
-        dz = -aw * bz + az * bw - ax * by + ay * bx
-        if dw < 0.0:
-            dw, dx, dy, dz = -dw, -dx, -dy, -dz
-        sn = math.sqrt(dx * dx + dy * dy + dz * dz)
-        k = 2.0 * math.atan2(sn, dw) / sn if sn > 1e-12 else 2.0
-        cx, cy, cz = d.site_xpos[self.tcp_site].tolist()
-        gx, gy, gz = self._cmd_pos.tolist()
+        ex, ey, ez, rx, ry, rz = self._pose_error()
         lx, ly, lz = lin.tolist()
         wx, wy, wz = ang.tolist()
         rhs = self._rhs
-        rhs[:] = ((gx - cx, lx), (gy - cy, ly), (gz - cz, lz), (k * dx, wx), (k * dy, wy), (k * dz, wz))
+        rhs[:] = ((ex, lx), (ey, ly), (ez, lz), (rx, wx), (ry, wy), (rz, wz))
         sol = (self._pinv @ rhs).tolist()
         q = d.qpos.tolist()
         lim, ffg = self._limits, self._ff_gain_t
@@ -599,6 +652,26 @@ class SimArm(Arm):
             t = lo if t < lo else hi if t > hi else t
             out.append(t + ffg[j] * sol[j][1])
         d.ctrl[:] = out
+
+    def _pose_error(self) -> tuple[float, float, float, float, float, float]:
+        """``[p* - p; rotvec(q* conj(q))]`` of the TCP (world frame, m and rad), scalar arithmetic."""
+        d = self._need()
+        cur = self._quat4
+        mujoco.mju_mat2Quat(cur, d.site_xmat[self.tcp_site])
+        bw, bx, by, bz = cur.tolist()
+        aw, ax, ay, az = self._cmd_quat.tolist()
+        # q* conj(q), conj(q) = (bw, -bx, -by, -bz)
+        dw = aw * bw + ax * bx + ay * by + az * bz
+        dx = -aw * bx + ax * bw - ay * bz + az * by
+        dy = -aw * by + ay * bw - az * bx + ax * bz
+        dz = -aw * bz + az * bw - ax * by + ay * bx
+        if dw < 0.0:
+            dw, dx, dy, dz = -dw, -dx, -dy, -dz
+        sn = math.sqrt(dx * dx + dy * dy + dz * dz)
+        k = 2.0 * math.atan2(sn, dw) / sn if sn > 1e-12 else 2.0
+        cx, cy, cz = d.site_xpos[self.tcp_site].tolist()
+        gx, gy, gz = self._cmd_pos.tolist()
+        return gx - cx, gy - cy, gz - cz, k * dx, k * dy, k * dz
 
     def _expected_unloaded(self) -> np.ndarray:
         """Sensor-frame reading of the handle's weight alone (parent-on-handle force, torque at the site)."""
@@ -670,31 +743,32 @@ class SimArm(Arm):
         d = self._need()
         qv = d.qvel.tolist()
         q = d.qpos.tolist()
+        af = d.actuator_force.tolist()
         if not (math.isfinite(sum(qv)) and math.isfinite(sum(q))):
             self._fault = "physics diverged (NaN in the joint state)"
             return
         vmax = self.ctl.max_joint_speed
-        lim = self._limits
-        for j in range(self._nu):
-            if qv[j] > vmax or qv[j] < -vmax:
-                self._fault = f"joint {JOINT_NAMES[j]} speed {abs(qv[j]):.2f} rad/s exceeds {vmax:.2f} rad/s"
+        saturated = False
+        for j, (lo, hi, sat) in enumerate(self._bounds):
+            v, x, f = qv[j], q[j], af[j]
+            if v > vmax or v < -vmax:
+                self._fault = f"joint {JOINT_NAMES[j]} speed {abs(v):.2f} rad/s exceeds {vmax:.2f} rad/s"
                 return
-            lo, hi = lim[j]
-            if q[j] < lo + 1e-3 or q[j] > hi - 1e-3:
-                self._fault = f"joint {JOINT_NAMES[j]} at its limit ({q[j]:.3f} rad)"
+            if x < lo or x > hi:
+                self._fault = f"joint {JOINT_NAMES[j]} at its limit ({x:.3f} rad)"
                 return
-        self._checks += 1
-        if self._checks % 50 == 0 and d.warning[_BADQACC].number > 0:
-            self._fault = "physics unstable (MuJoCo reported a bad acceleration)"
-            return
-        af = d.actuator_force.tolist()
-        if any(abs(f) >= tl for f, tl in zip(af, _SAT, strict=False)):
+            if f >= sat or f <= -sat:
+                saturated = True
+        if saturated:
             self._saturated_steps += 1
             if self._saturated_steps * self._period > 0.1:
                 j = max(range(self._nu), key=lambda k: abs(af[k]) / TORQUE_LIMIT[k])
                 self._fault = f"joint {JOINT_NAMES[j]} torque at its limit for over 0.1 s"
         else:
             self._saturated_steps = 0
+        self._checks += 1
+        if self._checks % 50 == 0 and d.warning[_BADQACC].number > 0:
+            self._fault = "physics unstable (MuJoCo reported a bad acceleration)"
 
     def _pace(self) -> None:
         d = self._need()
