@@ -375,6 +375,8 @@ class SlotsSession:
         from hrc_cli.control.loop import ControlLoop
         from hrc_cli.control.safety import SafetyLimits
 
+        if out_dir is not None:
+            out_dir.mkdir(parents=True, exist_ok=True)
         arm = self._arm()
         arm.start()
         limits = SafetyLimits.from_profile(self.profile)
