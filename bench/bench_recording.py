@@ -234,14 +234,14 @@ def bench_mcap_json(d: dict[str, np.ndarray], path: Path) -> dict[str, float]:
     return {"write": wt, "read": rt}
 
 
-def bench_sample_set(d: dict[str, np.ndarray], path: Path) -> np.ndarray:
+def bench_sample_set(d: dict[str, np.ndarray], path: Path, background: bool) -> np.ndarray:
     """Per control step: pose + twist + wrench + 4 scalars through RecordingWriter, ns each."""
     t, pos, quat, lin, ang, force, torque = (
         d[k] for k in ("t", "pos", "quat", "lin", "ang", "force", "torque")
     )
     out = np.empty(t.size, np.int64)
     clock = time.perf_counter_ns
-    with RecordingWriter(path) as w:
+    with RecordingWriter(path, background=background) as w:
         for i in range(t.size):
             ti = float(t[i])
             a = clock()
@@ -297,7 +297,7 @@ def main() -> None:
                 )
             )
             print(f"  done: {name}", flush=True)
-        step = bench_sample_set(d, tmpd / "step.mcap") / 1e3
+        steps = {bg: bench_sample_set(d, tmpd / "step.mcap", bg) / 1e3 for bg in (True, False)}
     print(
         f"\n{args.seconds:g} s at {RATE:g} Hz, pose + twist + wrench = {msgs} messages (python {'.'.join(map(str, __import__('sys').version_info[:3]))})"
     )
@@ -307,14 +307,21 @@ def main() -> None:
     ours_w, ours_r = rows[0][2], rows[0][3]
     print(f"\nours vs mcap+JSON: write x{ours_w / rows[3][2]:.1f}, read x{ours_r / rows[3][3]:.1f};"
           f" vs mcap_ros2: write x{ours_w / rows[4][2]:.1f}, read x{ours_r / rows[4][3]:.1f}")  # fmt: skip
-    flushes = step[step > 4 * np.median(step)]
     print(
-        f"control-loop sample set (pose+twist+wrench+4 scalars) through RecordingWriter: "
-        f"mean {step.mean():.1f} µs, p50 {np.percentile(step, 50):.1f} µs, p99 {np.percentile(step, 99):.1f} µs, max {step.max():.0f} µs (budget ~30 µs)"
+        "\none control-loop sample set (pose + twist + wrench + 4 scalars) through RecordingWriter, µs (budget ~30):"
     )
+    for bg, step in steps.items():
+        mode = (
+            "chunk written on the worker thread (default)"
+            if bg
+            else "chunk written in the loop (background=False)"
+        )
+        print(
+            f"  {mode:46s} mean {step.mean():6.1f}  p50 {np.percentile(step, 50):5.1f}  "
+            f"p99 {np.percentile(step, 99):6.1f}  p99.9 {np.percentile(step, 99.9):7.1f}  max {step.max():8.0f}"
+        )
     print(
-        f"  the p99 is the chunk flush (zstd + write, once per 0.05 s = every 50th step at 1 kHz): "
-        f"{flushes.size} slow steps, median {np.median(flushes) if flushes.size else 0:.0f} µs"
+        "  (in the loop, every 50th step at 1 kHz also zstd-compresses and writes a 0.05 s chunk: that is its p99)"
     )
 
 

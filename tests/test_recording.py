@@ -13,7 +13,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from hrc_cli.errors import InputError
 from hrc_cli.io import cdr
-from hrc_cli.io.recording import RecordingWriter, read_recording
+from hrc_cli.io.recording import BACKGROUND, RecordingWriter, read_recording
 
 DT = 0.002
 SCALAR_NAMES = ("phase", "speed_factor", "stiffness")
@@ -147,6 +147,9 @@ def test_same_calls_give_identical_bytes(tmp_path):
     _write(a, 400, metadata={"profile": "default", "seed": "3"})
     _write(b, 400, metadata={"profile": "default", "seed": "3"})
     assert a.read_bytes() == b.read_bytes()
+    c = tmp_path / "c.mcap"
+    _write(c, 400, metadata={"profile": "default", "seed": "3"}, background=not BACKGROUND)
+    assert a.read_bytes() == c.read_bytes()  # the worker thread changes when, never what
     _write(b, 400, metadata={"profile": "default", "seed": "4"})
     assert a.read_bytes() != b.read_bytes()
 

@@ -30,9 +30,9 @@ CHILD = textwrap.dedent(
     """
     import sys
     from hrc_cli.io.recording import RecordingWriter
-    path, side = sys.argv[1], sys.argv[2]
+    path, side, background = sys.argv[1], sys.argv[2], sys.argv[3] == "1"
     dt = 0.002
-    with open(side, "w", buffering=1) as rep, RecordingWriter(path, metadata={"who": "child"}) as rec:
+    with open(side, "w", buffering=1) as rep, RecordingWriter(path, metadata={"who": "child"}, background=background) as rec:
         for k in range(2_000_000):
             t = k * dt
             rec.pose("/tcp/pose", t, (k, 2.0 * k, -k), (0.0, 0.0, 0.0, 1.0))
@@ -70,12 +70,16 @@ def _kill_when(proc: subprocess.Popen, side: Path, k_min: int, deadline_s: float
     return _last_reported(side)
 
 
-def test_sigkill_mid_stream_loses_at_most_0_1_s(tmp_path):
+@pytest.mark.parametrize("background", [True, False], ids=["worker-thread", "synchronous"])
+def test_sigkill_mid_stream_loses_at_most_0_1_s(tmp_path, background):
     path, side = tmp_path / "killed.mcap", tmp_path / "written.txt"
     script = tmp_path / "child.py"
     script.write_text(CHILD)
     proc = subprocess.Popen(
-        [sys.executable, str(script), str(path), str(side)], cwd=REPO, stderr=subprocess.PIPE, text=True
+        [sys.executable, str(script), str(path), str(side), "1" if background else "0"],
+        cwd=REPO,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     k_last = _kill_when(proc, side, k_min=1500)  # >= 3 s of recorded time
     t_last = k_last * DT

@@ -17,10 +17,13 @@ whose CRC or compression is broken is skipped with a warning. It never needs the
 
 from __future__ import annotations
 
+import atexit
+import queue
 import struct
+import threading
 import zlib
 from array import array
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import BinaryIO
 
@@ -41,6 +44,8 @@ from mcap.records import (
     SummaryOffset,
 )
 
+from hrc_cli.errors import HrcError
+
 MAGIC = b"\x89MCAP0\r\n"
 MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
 MESSAGE_OVERHEAD = MESSAGE_HEAD.size  # 31 bytes before the message data
@@ -59,33 +64,145 @@ class _ChannelState:
     count: int = 0
 
 
+class _Worker:
+    """Runs the file side of a ``ChunkedWriter`` (compress, CRC, write, flush) on its own thread, in
+    submission order. zstd, crc32 and file writes release the GIL, so the control loop keeps running."""
+
+    def __init__(self) -> None:
+        self._q: queue.Queue[tuple[Callable[..., None], tuple] | None] = queue.Queue(maxsize=16)
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="hrc-recording-writer", daemon=True)
+        self._thread.start()
+        atexit.register(self.close)  # a writer never closed still gets its queued chunks on disk
+
+    def _run(self) -> None:
+        while True:
+            item = self._q.get()
+            if item is None:
+                return
+            if self.error is None:
+                fn, args = item
+                try:
+                    fn(*args)
+                except BaseException as exc:
+                    self.error = exc
+
+    def submit(self, fn: Callable[..., None], args: tuple) -> None:
+        if self.error is not None:
+            raise _io_error(self.error)
+        self._q.put((fn, args))  # blocks (back-pressure) only if the disk falls 16 chunks behind
+
+    def close(self) -> None:
+        if self._thread.is_alive():
+            self._q.put(None)
+            self._thread.join()
+        atexit.unregister(self.close)
+        if self.error is not None:
+            raise _io_error(self.error)
+
+
+def _io_error(exc: BaseException) -> HrcError:
+    return HrcError(f"writing the recording failed: {exc}")
+
+
 class ChunkedWriter:
     """Writes an MCAP file chunk by chunk; the caller appends whole message records to ``buf``.
 
-    ``buf`` is the uncompressed chunk in progress; ``note(channel, log_time, offset)`` records one
-    message for the MessageIndex. ``flush_chunk()`` compresses the chunk, writes it with its indexes
-    and flushes the file object (no fsync: a killed process loses nothing the OS has; a power cut may).
+    ``buf`` is the uncompressed chunk in progress; per message the caller appends ``log_time, offset``
+    to its channel's ``index`` array. ``flush_chunk()`` hands the chunk over; it is compressed, written
+    with its message indexes and the file object flushed (no fsync: a killed process loses nothing the
+    OS has; a power cut may). With ``background=True`` that file side runs on a worker thread, in the
+    same order, producing the same bytes; registration and bookkeeping stay on the caller's thread.
     """
 
-    def __init__(self, stream: BinaryIO, *, library: str, profile: str = "ros2", level: int = 3) -> None:
+    def __init__(
+        self,
+        stream: BinaryIO,
+        *,
+        library: str,
+        profile: str = "ros2",
+        level: int = 3,
+        background: bool = False,
+    ) -> None:
         self._f = stream
-        self._crc = 0
-        self._pos = 0
-        self._zstd = zstandard.ZstdCompressor(level=level)
         self.buf = bytearray()
-        self._chunk_channels: list[_ChannelState] = []
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._states: list[_ChannelState] = []
+        self._metadata_count = 0
+        # file side (touched only by the _file_* methods, in order)
+        self._crc = 0
+        self._pos = 0
+        self._zstd = zstandard.ZstdCompressor(level=level)
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
-        self._metadata_count = 0
         self._t_min: int | None = None
         self._t_max = 0
-        self._write(MAGIC)
-        self._write_record(Header(profile=profile, library=library))
+        self._worker = _Worker() if background else None
+        self._do(self._file_start, profile, library)
 
-    # -- low level -------------------------------------------------------------------------------------
+    def _do(self, fn: Callable[..., None], *args: object) -> None:
+        if self._worker is not None:
+            self._worker.submit(fn, args)
+            return
+        try:
+            fn(*args)
+        except OSError as exc:
+            raise _io_error(exc) from None
+
+    # -- registration (caller's thread) -----------------------------------------------------------------
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        self._metadata_count += 1
+        self._do(self._file_metadata, Metadata(name=name, metadata=dict(data)))
+
+    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
+        schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
+        self._schemas.append(schema)
+        self._do(self._file_record, schema)
+        return schema.id
+
+    def add_channel(self, topic: str, message_encoding: str, schema_id: int) -> _ChannelState:
+        channel = Channel(
+            id=len(self._channels) + 1,
+            topic=topic,
+            message_encoding=message_encoding,
+            metadata={},
+            schema_id=schema_id,
+        )
+        self._channels.append(channel)
+        self._do(self._file_record, channel)
+        state = _ChannelState(id=channel.id)
+        self._states.append(state)
+        return state
+
+    def flush_chunk(self) -> None:
+        """Hand the chunk in progress (if any) and its message indexes over to be written."""
+        if not self.buf:
+            return
+        raw = self.buf
+        self.buf = bytearray()
+        used: list[tuple[int, bytes]] = []
+        for s in self._states:
+            if s.index:
+                used.append((s.id, s.index.tobytes()))
+                s.count += len(s.index) // 2
+                del s.index[:]  # in place: the caller holds a reference to this array
+        self._do(self._file_chunk, raw, used)
+
+    def finish(self) -> None:
+        """Last chunk, DataEnd, summary section, Footer and closing magic; waits for the worker."""
+        self.flush_chunk()
+        counts = {s.id: s.count for s in self._states}
+        self._do(self._file_finish, counts)
+        if self._worker is not None:
+            self._worker.close()
+
+    def abandon(self) -> None:
+        """Write what is queued and stop the worker without finishing the file (tests, crash paths)."""
+        if self._worker is not None:
+            self._worker.close()
+
+    # -- file side ---------------------------------------------------------------------------------------
     def _write(self, data: bytes | bytearray) -> None:
         self._f.write(data)
         self._crc = zlib.crc32(data, self._crc)
@@ -99,47 +216,25 @@ class ChunkedWriter:
         self._write(data)
         return start
 
-    # -- registration ----------------------------------------------------------------------------------
-    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
-        start = self._write_record(Metadata(name=name, metadata=dict(data)))
-        self._metadata_indexes.append(MetadataIndex(offset=start, length=self._pos - start, name=name))
-        self._metadata_count += 1
+    def _file_start(self, profile: str, library: str) -> None:
+        self._write(MAGIC)
+        self._write_record(Header(profile=profile, library=library))
+
+    def _file_record(self, record: object) -> None:
+        self._write_record(record)
+
+    def _file_metadata(self, record: Metadata) -> None:
+        start = self._write_record(record)
+        self._metadata_indexes.append(MetadataIndex(offset=start, length=self._pos - start, name=record.name))
         self._f.flush()
 
-    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
-        schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
-        self._schemas.append(schema)
-        self._write_record(schema)
-        return schema.id
-
-    def add_channel(self, topic: str, message_encoding: str, schema_id: int) -> _ChannelState:
-        channel = Channel(
-            id=len(self._channels) + 1,
-            topic=topic,
-            message_encoding=message_encoding,
-            metadata={},
-            schema_id=schema_id,
-        )
-        self._channels.append(channel)
-        self._write_record(channel)
-        state = _ChannelState(id=channel.id)
-        self._states.append(state)
-        return state
-
-    # -- chunks ----------------------------------------------------------------------------------------
-    def flush_chunk(self) -> None:
-        """Write the chunk in progress (if any) and its message indexes, then flush the file."""
-        if not self.buf:
-            return
-        raw = bytes(self.buf)
-        self.buf = bytearray()
+    def _file_chunk(self, raw: bytearray, used: list[tuple[int, bytes]]) -> None:
         packed = self._zstd.compress(raw)
         t_lo: int | None = None
         t_hi = 0
-        used = [s for s in self._states if s.index]
-        for s in used:
-            times = s.index[0::2]
-            lo, hi = min(times), max(times)
+        for _, pairs in used:
+            times = np.frombuffer(pairs, np.uint64)[0::2]
+            lo, hi = int(times.min()), int(times.max())
             t_lo = lo if t_lo is None else min(t_lo, lo)
             t_hi = max(t_hi, hi)
         t_lo = t_lo or 0
@@ -153,13 +248,10 @@ class ChunkedWriter:
         out += packed
         chunk_len = len(out)
         index_offsets: dict[int, int] = {}
-        for s in used:
-            index_offsets[s.id] = chunk_start + len(out)
-            pairs = s.index.tobytes()
-            out += struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(pairs), s.id, len(pairs))
+        for cid, pairs in used:
+            index_offsets[cid] = chunk_start + len(out)
+            out += struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(pairs), cid, len(pairs))
             out += pairs
-            s.count += len(s.index) // 2
-            del s.index[:]  # in place: the caller holds a reference to this array
         self._write(out)
         self._f.flush()
         self._chunk_indexes.append(
@@ -178,9 +270,7 @@ class ChunkedWriter:
         self._t_min = t_lo if self._t_min is None else min(self._t_min, t_lo)
         self._t_max = max(self._t_max, t_hi)
 
-    def finish(self) -> None:
-        """Last chunk, DataEnd, summary section, Footer and closing magic."""
-        self.flush_chunk()
+    def _file_finish(self, counts: dict[int, int]) -> None:
         self._write_record(DataEnd(data_section_crc=self._crc))
         summary_start = self._pos
         rb = RecordBuilder()
@@ -199,7 +289,7 @@ class ChunkedWriter:
             )
 
         stats = Statistics(
-            message_count=sum(s.count for s in self._states),
+            message_count=sum(counts.values()),
             schema_count=len(self._schemas),
             channel_count=len(self._channels),
             attachment_count=0,
@@ -207,7 +297,7 @@ class ChunkedWriter:
             chunk_count=len(self._chunk_indexes),
             message_start_time=self._t_min or 0,
             message_end_time=self._t_max,
-            channel_message_counts={s.id: s.count for s in self._states},
+            channel_message_counts=dict(counts),
         )
         group(Opcode.SCHEMA, self._schemas)
         group(Opcode.CHANNEL, self._channels)

@@ -40,6 +40,7 @@ from hrc_cli.motion.trajectory import Trajectory
 LIBRARY = f"hrc-cli/{__version__}"
 METADATA_NAME = "hrc"
 DEFAULT_FRAME = "base"
+BACKGROUND = True  # compress and write chunks on a worker thread (same bytes; keeps the flush off the loop)
 _MAX_CHUNK_BYTES = 4 << 20  # also close a chunk this big, whatever the recorded time
 _NS = 1_000_000_000
 _ENCAP = cdr.ENCAP_LE
@@ -83,6 +84,7 @@ class RecordingWriter:
         metadata: Mapping[str, str] | None = None,
         flush_period_s: float = 0.05,
         frame_id: str = DEFAULT_FRAME,
+        background: bool = BACKGROUND,
     ) -> None:
         if not flush_period_s > 0:
             raise ValueError("flush_period_s must be > 0")
@@ -91,7 +93,7 @@ class RecordingWriter:
             self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
         except OSError as exc:
             raise InputError(f"cannot write recording {self.path}: {exc.strerror or exc}") from None
-        self._mcap = ChunkedWriter(self._file, library=LIBRARY)
+        self._mcap = ChunkedWriter(self._file, library=LIBRARY, background=background)
         if metadata:
             self._mcap.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
         self._flush_ns = round(flush_period_s * _NS)
