@@ -205,14 +205,13 @@ def test_scenario_registry_and_profile_errors(tmp_path):
 
 
 def test_shipped_profiles_build_plans():
-    for name, start_tol in (("default", None), ("rod-groove", None), ("slots", None)):
+    for name in ("default", "rod-groove", "slots"):
         prof = load_profile(name)
         plan = scenarios.make_plan(prof, seed=0)
         assert plan is not None and plan.duration > 1.0 and plan.length > 0.1, name
         assert np.all(np.isfinite(plan.pos)) and np.allclose(np.linalg.norm(plan.quat, axis=1), 1.0)
         speed = np.linalg.norm(plan.vel, axis=1)
         assert speed.max() < 0.5, name  # within [safety] max_tcp_speed
-        del start_tol
     cw = scenarios.make_plan(load_profile("default"), seed=0)
     np.testing.assert_allclose(cw.pos[0], [-0.126751, -0.630049, 0.510334], atol=1e-9)
     np.testing.assert_allclose(cw.pos[-1], [0.142561, -0.62661, 0.510393], atol=1e-6)

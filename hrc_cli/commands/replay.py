@@ -33,6 +33,9 @@ def replay(
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Recording to write (.mcap).")] = None,
     seed: SeedOpt = 0,
     realtime: Annotated[bool, typer.Option("--realtime", help="Pace the simulation at wall-clock speed.")] = False,
+    record_timing: Annotated[
+        bool, typer.Option("--record-timing", help="Also record each loop step time (µs) on /control/timing (not bit-reproducible).")
+    ] = False,
     host: HostOpt = None,
     ft: FtOpt = None,
     json_out: JsonOpt = False,
@@ -61,7 +64,7 @@ def replay(
 
         summary = replay_run(
             prof, skill, driver=driver, seed=seed, start=start_v, goal=goal_v, tau=tau, out=out, realtime=realtime,
-            host=host, ft=ft, progress=progress,
+            host=host, ft=ft, progress=progress, record_timing=record_timing,
         )
     st = summary["step_time_us"]
     ui.table(

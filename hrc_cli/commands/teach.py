@@ -24,6 +24,9 @@ def teach(
         float | None,
         typer.Option("--duration", min=0.01, help="Stop after this many seconds (s) [sim: when the operator's plan ends; real arm: Ctrl+C]."),
     ] = None,
+    record_timing: Annotated[
+        bool, typer.Option("--record-timing", help="Also record each loop step time (µs) on /control/timing (not bit-reproducible).")
+    ] = False,
     host: HostOpt = None,
     ft: FtOpt = None,
     json_out: JsonOpt = False,
@@ -53,7 +56,7 @@ def teach(
                 done[0] = pct
 
         summary = teach_run(
-            prof, out, driver=driver, seed=seed, realtime=realtime, duration=duration, host=host, ft=ft, progress=progress
+            prof, out, driver=driver, seed=seed, realtime=realtime, duration=duration, host=host, ft=ft, progress=progress, record_timing=record_timing
         )
         if done[0] < 100.0 and summary["stop_reason"] is None and not summary["interrupted"]:
             advance(100.0 - done[0])

@@ -15,6 +15,8 @@ Per period::
 
 It knows only :mod:`hrc_cli.drivers.base` types. Step time is measured from the state read to just
 before ``wait_period`` (so the physics advance of the sim is excluded; recording is included).
+The step time of the previous period goes to ``/control/timing`` only with ``record_timing=True``:
+it is wall-clock time, and recordings are otherwise bit-identical for the same profile and seed.
 Ctrl+C stops the arm and ends the run normally (``result.interrupted``), so the caller closes the
 recording and the file is kept; a safety stop also ends the run normally with ``result.stop_reason``.
 """
@@ -36,7 +38,7 @@ from hrc_cli.drivers.base import Arm, ArmState
 from hrc_cli.motion import quaternion as qt
 from hrc_cli.motion.trajectory import Trajectory
 
-CONTROL_STATE_FIELDS = ("phase", "nu", "stiffness", "tracking_error", "step_us")
+CONTROL_STATE_FIELDS = ("phase", "nu", "stiffness", "tracking_error")
 
 
 @dataclass
@@ -194,6 +196,7 @@ class ControlLoop:
         before_command: list[Hook] | None = None,
         after_step: list[Hook] | None = None,
         record_ground_truth: bool = True,
+        record_timing: bool = False,
     ) -> None:
         if mode not in ("teach", "servo"):
             raise ValueError(f"mode must be 'teach' or 'servo', got {mode!r}")
@@ -207,6 +210,7 @@ class ControlLoop:
         self.before_command = list(before_command or [])
         self.after_step = list(after_step or [])
         self.record_ground_truth = record_ground_truth
+        self.record_timing = record_timing
         self.period = float(arm.period)
         self.watchdog = Watchdog(limits, self.period)
         self.limiter = CommandLimiter(limits, self.period)
@@ -340,9 +344,10 @@ class ControlLoop:
                 "nu": ctx.nu,
                 "stiffness": self.stiffness,
                 "tracking_error": ctx.extra.get("tracking_error", float("nan")),
-                "step_us": self._last_step_us,
             },
         )
+        if self.record_timing:  # wall-clock: makes the file differ from run to run, hence opt-in
+            rec.scalars("/control/timing", t, {"step_us": self._last_step_us})
         if gt is not None:
             applied = gt.get("applied_wrench")  # what the physics applied (SimArm), else the operator's own
             if applied is not None:

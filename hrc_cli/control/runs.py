@@ -91,18 +91,18 @@ def teach_run(
     host: str | None = None,
     ft: str | None = None,
     progress: Progress | None = None,
+    record_timing: bool = False,
 ) -> dict[str, Any]:
     """Record a kinesthetic demonstration to ``out`` (MCAP); returns the summary."""
     limits = SafetyLimits.from_profile(profile)
     arm = open_arm(driver, profile, **arm_options(driver, seed=seed, realtime=realtime, host=host, ft=ft))
     scenario = profile.section("scenario").str("kind", "path") if driver == "sim" else None
     meta = _metadata(profile, driver, "teach", seed, {"mode": "teach", "scenario": scenario or ""})
-    with arm:
-        arm.begin_episode(0)
+    with arm:  # a fresh arm: its operator is at repetition 0 already (no begin_episode needed)
         gt0 = arm.ground_truth()
         hint = "stop with Ctrl+C (the recording is kept)" if gt0 is None and duration is None else ""
         with _recorder(out, meta) as rec:
-            loop = ControlLoop(arm, limits, mode="teach", recorder=rec)
+            loop = ControlLoop(arm, limits, mode="teach", recorder=rec, record_timing=record_timing)
 
             def plan_done(ctx: Any) -> bool:
                 gt = ctx.ground_truth
@@ -153,6 +153,7 @@ def replay_run(
     settle: float = 0.2,
     progress: Progress | None = None,
     arm: Arm | None = None,
+    record_timing: bool = False,
 ) -> dict[str, Any]:
     """Execute a skill through the control loop (servo mode); returns tracking and timing statistics."""
     dmp = load_skill(skill_path)
@@ -175,8 +176,7 @@ def replay_run(
         {"mode": "replay", "skill": str(skill_path), "start": start_pos.tolist(), "goal": goal_pos.tolist(), "tau": tau_run},
     )
     with arm:
-        arm.begin_episode(0)
-        loop = ControlLoop(arm, limits, mode="servo")
+        loop = ControlLoop(arm, limits, mode="servo", record_timing=record_timing)
         st = arm.state()
         far = float(np.linalg.norm(st.pos - start_pos)) > 5e-4 or float(qt.angle_between(st.quat, start_quat)) > 2e-3
         if far:

@@ -1,0 +1,219 @@
+"""teach → fit → replay on the simulation, recordings (determinism, ROS 2 decoding, crash safety), CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from hrc_cli.control.runs import replay_run, teach_run
+from hrc_cli.drivers.sim.arm import FtParams
+from hrc_cli.io.profiles import load_profile
+from hrc_cli.io.recording import read_recording
+from hrc_cli.io.skillfile import save_skill
+from hrc_cli.motion.dmp import CartesianDMP, DmpParams
+
+REPO = Path(__file__).resolve().parents[1]
+TOPICS = {
+    "/tcp/pose": "geometry_msgs/msg/PoseStamped",
+    "/tcp/twist": "geometry_msgs/msg/TwistStamped",
+    "/tcp/wrench": "geometry_msgs/msg/WrenchStamped",
+    "/control/state": "hrc_msgs/msg/Scalars",
+    "/operator/wrench": "geometry_msgs/msg/WrenchStamped",
+    "/operator/intended_pose": "geometry_msgs/msg/PoseStamped",
+    "/operator/intention": "hrc_msgs/msg/Scalars",
+}
+
+
+@pytest.fixture(scope="module")
+def taught(tmp_path_factory):
+    out = tmp_path_factory.mktemp("teach") / "cw.mcap"
+    summary = teach_run(load_profile("default"), out, seed=0)
+    return out, summary
+
+
+def test_teach_records_the_operator_guiding_the_arm(taught):
+    path, summary = taught
+    assert summary["stop_reason"] is None and not summary["interrupted"]
+    rec = read_recording(path)
+    assert not rec.recovered
+    assert set(TOPICS) <= set(rec.topics())
+    pose = rec.stream("/tcp/pose")
+    assert len(pose) == summary["samples"]
+    assert np.all(np.diff(pose.t) > 0)
+    # the curtain wall moved the seed-000 Fig. 6 displacement (start -> end) and turned 20 degrees
+    disp = pose.pos[-1] - pose.pos[0]
+    np.testing.assert_allclose(disp, np.array([0.142561, -0.62661, 0.510393]) - [-0.126751, -0.630049, 0.510334], atol=0.003)
+    q0, q1 = pose.quat[0], pose.quat[-1]
+    turn = np.degrees(2 * np.arccos(min(1.0, abs(float(np.dot(q0, q1))))))
+    assert turn == pytest.approx(20.0, abs=1.0)
+    # ground truth: the hand led, the arm followed within a centimetre or two
+    intended = rec.stream("/operator/intended_pose")
+    lag = np.linalg.norm(intended.pos - np.array([pose.pos[np.searchsorted(pose.t, t)] for t in intended.t]), axis=1)
+    assert lag.max() < 0.03
+    codes = set(rec.stream("/operator/intention").column("intention").tolist())
+    assert {1.0, -1.0, 2.0} <= codes  # accelerate, decelerate, stop (rest)
+    assert rec.metadata["command"] == "teach" and rec.metadata["seed"] == "0"
+
+
+def test_recorded_wrench_matches_the_applied_operator_force_within_sensor_noise(taught):
+    path, _ = taught
+    rec = read_recording(path)
+    meas, applied = rec.stream("/tcp/wrench"), rec.stream("/operator/wrench")
+    assert np.array_equal(meas.t, applied.t)
+    ft = FtParams.from_profile(load_profile("default"))
+    df, dt = meas.force - applied.force, meas.torque - applied.torque
+    assert np.abs(applied.force).max() > 2.0  # the person did push
+    assert np.all(np.sqrt(np.mean(df**2, axis=0)) < 2.0 * ft.noise_force_sd)
+    assert np.all(np.abs(df.mean(axis=0)) < 0.05)  # the sensor bias was zeroed away
+    assert np.all(np.sqrt(np.mean(dt**2, axis=0)) < 3.0 * ft.noise_torque_sd)
+
+
+def test_teach_fit_replay_tracks_the_skill_within_2_mm(taught, tmp_path):
+    path, _ = taught
+    prof = load_profile("default")
+    dmp = CartesianDMP.fit(read_recording(path).trajectory("/tcp/pose"), DmpParams.from_profile(prof))
+    skill = tmp_path / "cw.json"
+    save_skill(skill, dmp)
+    out = tmp_path / "replay.mcap"
+    res = replay_run(prof, skill, seed=0, out=out)
+    assert res["stop_reason"] is None and res["finished"]
+    assert res["tracking_rms_m"] <= 0.002 and res["tracking_max_m"] < 0.005
+    assert res["final_error_m"] < 0.002
+    rec = read_recording(out)
+    meas, ref = rec.stream("/tcp/pose"), rec.stream("/reference/pose")
+    err = np.linalg.norm(meas.pos[1:] - ref.pos[:-1], axis=1)  # vs the reference commanded a period earlier
+    assert np.sqrt(np.mean(err**2)) <= 0.002
+    np.testing.assert_allclose(ref.pos[0], dmp.start_pos, atol=1e-5)  # one DMP step in
+    st = res["step_time_us"]
+    assert 0 < st["p50_us"] <= st["p99_us"]
+    # generalised: a new goal 5 cm away is reached as well
+    goal = dmp.goal_pos + np.array([0.0, 0.05, -0.03])
+    res2 = replay_run(prof, skill, seed=0, goal=goal, tau=dmp.tau * 1.3)
+    assert res2["stop_reason"] is None and res2["tracking_rms_m"] <= 0.002 and res2["final_error_m"] < 0.002
+
+
+def test_same_profile_and_seed_give_a_bit_identical_recording(tmp_path):
+    prof = load_profile("default")
+    paths = [tmp_path / f"{name}.mcap" for name in ("a", "b", "c")]
+    for path, seed in zip(paths, (5, 5, 6), strict=True):
+        teach_run(prof, path, seed=seed, duration=1.5)
+    a, b, c = (p.read_bytes() for p in paths)
+    assert a == b
+    assert a != c
+
+
+def test_a_teach_recording_decodes_with_the_standard_ros2_decoders(taught):
+    path, _ = taught
+    rec = read_recording(path)
+    counts: dict[str, int] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()], validate_crcs=True)
+        summary = reader.get_summary()
+        assert summary is not None
+        schemas = {ch.topic: summary.schemas[ch.schema_id].name for ch in summary.channels.values()}
+        assert {k: schemas[k] for k in TOPICS} == TOPICS
+        for _schema, channel, _message, msg in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            assert msg.header.frame_id == "base"
+            if channel.topic == "/tcp/wrench":
+                assert np.isfinite(msg.wrench.force.x)
+    assert sum(counts.values()) == rec.message_count
+    assert counts["/tcp/pose"] == len(rec.stream("/tcp/pose"))
+
+
+def _start_teach(tmp_path: Path, out: Path, trace: Path | None = None) -> subprocess.Popen:
+    """`hrc teach` on a 60 s demonstration (as fast as it goes; --realtime could fall behind on a busy CI)."""
+    long = tmp_path / "long.toml"
+    long.write_text('extends = "default"\n[scenario]\nduration = 60.0\n')
+    env = dict(os.environ, HRC_DEBUG="")
+    if trace is not None:
+        env["HRC_RECORDING_TRACE"] = str(trace)
+    return subprocess.Popen(
+        [sys.executable, "-m", "hrc_cli", "teach", "--driver", "sim", "--profile", str(long), "-o", str(out)],
+        cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+
+
+def _wait_for(cond, proc: subprocess.Popen, timeout: float = 120.0) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and proc.poll() is None and not cond():
+        time.sleep(0.02)
+    if proc.poll() is not None:
+        pytest.fail(f"hrc teach ended early (rc={proc.returncode}): {proc.stderr.read()[-800:]}")
+
+
+def _last_traced(trace: Path, topic: str = "/tcp/pose") -> float:
+    if not trace.exists():
+        return -1.0
+    ts = [int(p[1]) for p in (ln.split() for ln in trace.read_text().splitlines()) if len(p) == 2 and p[0] == topic]
+    return max(ts) / 1e9 if ts else -1.0
+
+
+@pytest.mark.timeout(200)
+def test_sigkill_of_hrc_teach_loses_at_most_0_1_s(tmp_path):
+    out, trace = tmp_path / "k.mcap", tmp_path / "trace.txt"
+    proc = _start_teach(tmp_path, out, trace)
+    _wait_for(lambda: _last_traced(trace) > 1.3, proc)  # ~1.3 s into the demonstration
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    written = _last_traced(trace)
+    rec = read_recording(out)
+    assert rec.recovered
+    pose = rec.stream("/tcp/pose")
+    assert len(pose) > 100 and np.all(np.diff(pose.t) > 0)
+    assert 0.0 <= written - pose.t[-1] <= 0.1
+
+
+@pytest.mark.timeout(200)
+def test_ctrl_c_stops_hrc_teach_cleanly_and_keeps_the_file(tmp_path):
+    out = tmp_path / "c.mcap"
+    proc = _start_teach(tmp_path, out)
+    _wait_for(lambda: out.exists() and out.stat().st_size > 20_000, proc)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert "kept" in err
+    rec = read_recording(out)
+    assert not rec.recovered and len(rec.stream("/tcp/pose")) > 50
+
+
+def _main(capsys, *argv: str) -> tuple[int, str, str]:
+    """Run the CLI in-process (as the console script does) and return (exit code, stdout, stderr)."""
+    from hrc_cli.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(list(argv))
+        raise SystemExit(0)
+    out, err = capsys.readouterr()
+    return int(exc.value.code or 0), out, err
+
+
+def test_cli_teach_json_and_input_errors(tmp_path, hrc, capsys):
+    out = tmp_path / "j.mcap"
+    res = hrc("teach", "--driver", "sim", "--profile", "slots", "--duration", "0.5", "--json", "-o", str(out))
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert data["samples"] == 251 and data["recording"] == str(out) and data["profile"] == "slots"
+    assert data["realtime_factor"] > 0 and data["step_time_us"]["p99_us"] > 0
+    code, _, err = _main(capsys, "teach", "-o", str(tmp_path / "x.txt"))
+    assert code == 2 and "hrc: error:" in err and "Traceback" not in err
+    code, _, err = _main(capsys, "replay", str(tmp_path / "nope.json"))
+    assert code == 2 and "skill file not found" in err
+    skill = tmp_path / "s.json"
+    skill.write_text("{}")
+    code, _, err = _main(capsys, "replay", str(skill), "--goal", "1,2")
+    assert code == 2 and "--goal" in err
+    for cmd in ("teach", "replay"):
+        code, text, _ = _main(capsys, cmd, "--help")
+        assert code == 0
+        assert "Example:" in text and "--json" in text and "--driver" in text and "--profile" in text
