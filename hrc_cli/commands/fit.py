@@ -23,7 +23,7 @@ from hrc_cli.ui import Ui
 def fit(
     demo: Annotated[Path, typer.Argument(help="Demonstration: .mcap recording (/tcp/pose) or .csv with t,x,y,z[,qx,qy,qz,qw] (s, m).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Skill file to write (.json).")],
-    basis: Annotated[int | None, typer.Option("--basis", "-n", min=2, max=10000, help="Gaussian basis functions per degree of freedom [default: profile [dmp].n_basis].")] = None,
+    basis: Annotated[int | None, typer.Option("--basis", "-n", min=2, max=10000, help="Gaussian basis functions per degree of freedom (default: the profile's dmp.n_basis, 50).")] = None,
     profile: ProfileOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
@@ -84,12 +84,12 @@ def fit(
 
 def generalize(
     skill: Annotated[Path, typer.Argument(help="Skill file (.json) written by `hrc fit`.")],
-    start: Annotated[str | None, typer.Option("--start", help="New start position X,Y,Z (m) [default: the demo's].")] = None,
-    goal: Annotated[str | None, typer.Option("--goal", help="New goal position X,Y,Z (m) [default: the demo's].")] = None,
-    start_quat: Annotated[str | None, typer.Option("--start-quat", help="New start orientation QX,QY,QZ,QW (unit quaternion) [default: the demo's].")] = None,
-    goal_quat: Annotated[str | None, typer.Option("--goal-quat", help="New goal orientation QX,QY,QZ,QW (unit quaternion) [default: the demo's].")] = None,
-    tau: Annotated[float | None, typer.Option("--tau", help="Duration of the motion (s) [default: the demo's].")] = None,
-    dt: Annotated[float | None, typer.Option("--dt", help="Sample interval of the output (s) [default: the demo's].")] = None,
+    start: Annotated[str | None, typer.Option("--start", help="New start position X,Y,Z (m) (default: the demo's).")] = None,
+    goal: Annotated[str | None, typer.Option("--goal", help="New goal position X,Y,Z (m) (default: the demo's).")] = None,
+    start_quat: Annotated[str | None, typer.Option("--start-quat", help="New start orientation QX,QY,QZ,QW (unit quaternion) (default: the demo's).")] = None,
+    goal_quat: Annotated[str | None, typer.Option("--goal-quat", help="New goal orientation QX,QY,QZ,QW (unit quaternion) (default: the demo's).")] = None,
+    tau: Annotated[float | None, typer.Option("--tau", help="Duration of the motion (s) (default: the demo's).")] = None,
+    dt: Annotated[float | None, typer.Option("--dt", help="Sample interval of the output (s) (default: the demo's).")] = None,
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the trajectory (.csv or .mcap); with --cases, the result rows (.csv).")] = None,
     cases: Annotated[Path | None, typer.Option("--cases", help="CSV of cases start_x,start_y,start_z,goal_x,goal_y,goal_z (m; empty = as demonstrated) for a batch table like seed 000 Tables 1-3.")] = None,
     profile: ProfileOpt = None,
