@@ -352,24 +352,37 @@ class SimArm(Arm):
     def _set_target(self, pos: np.ndarray, quat: np.ndarray, mode: str) -> None:
         """Store a commanded pose; its velocity (feed-forward) is the change since the last one."""
         d = self._need()
-        px, py, pz = (float(v) for v in pos)
-        x, y, z, w = (float(v) for v in quat)
+        try:
+            px, py, pz = pos.tolist() if isinstance(pos, np.ndarray) else map(float, pos)
+            x, y, z, w = quat.tolist() if isinstance(quat, np.ndarray) else map(float, quat)
+        except (TypeError, ValueError):
+            raise InputError("the commanded pose must be 3 + 4 numbers (m; quaternion x, y, z, w)") from None
         n = math.sqrt(x * x + y * y + z * z + w * w)
         if not (math.isfinite(px + py + pz) and math.isfinite(n) and n > 1e-9):
             raise InputError("the commanded pose must be finite with a non-zero quaternion")
-        q = np.array((w / n, x / n, y / n, z / n))
-        p = np.array((px, py, pz))
-        t = float(d.time)
+        w, x, y, z = w / n, x / n, y / n, z / n
+        t = d.time
         if self._mode == mode and self._cmd_t < t <= self._cmd_t + 2.5 * self._period:
-            dt = t - self._cmd_t
-            self._cmd_lin = (p - self._cmd_pos) / dt
-            if float(q @ self._cmd_quat) < 0.0:
-                q = -q
-            self._cmd_ang = _rotvec_wxyz(q, self._cmd_quat) / dt
+            inv = 1.0 / (t - self._cmd_t)
+            ox, oy, oz = self._cmd_pos.tolist()
+            self._cmd_lin = np.array(((px - ox) * inv, (py - oy) * inv, (pz - oz) * inv))
+            bw, bx, by, bz = self._cmd_quat.tolist()
+            if w * bw + x * bx + y * by + z * bz < 0.0:
+                w, x, y, z = -w, -x, -y, -z
+            # world-frame rotation vector of q conj(q_prev)
+            dw = w * bw + x * bx + y * by + z * bz
+            dx = -w * bx + x * bw - y * bz + z * by
+            dy = -w * by + y * bw - z * bx + x * bz
+            dz = -w * bz + z * bw - x * by + y * bx
+            sn = math.sqrt(dx * dx + dy * dy + dz * dz)
+            k = (2.0 * math.atan2(sn, dw) / sn if sn > 1e-12 else 2.0) * inv
+            self._cmd_ang = np.array((k * dx, k * dy, k * dz))
         else:
             self._cmd_lin = _ZERO3
             self._cmd_ang = _ZERO3
-        self._cmd_pos, self._cmd_quat, self._cmd_t = p, q, t
+        self._cmd_pos = np.array((px, py, pz))
+        self._cmd_quat = np.array((w, x, y, z))
+        self._cmd_t = t
         self._ff_pending = True
 
     def speed(self, lin_vel: np.ndarray, ang_vel: np.ndarray) -> None:
