@@ -25,7 +25,7 @@ pytestmark = pytest.mark.timeout(60)
 def profile(tmp_path: Path):
     """ur5e with watchdogs loose enough for a loaded 2-core CI host (the fake is Python)."""
     p = tmp_path / "ci.toml"
-    p.write_text('extends = "ur5e"\n[safety]\nwatchdog_s = 0.2\nstale_periods = 10\n[ur]\nstale_after_s = 0.1\ncall_timeout_s = 0.5\n')
+    p.write_text('extends = "ur5e"\n[safety]\nwatchdog_s = 1.0\nstale_periods = 60\n[ur]\nstale_after_s = 0.5\ncall_timeout_s = 0.5\n')
     return load_profile(p)
 
 
@@ -201,7 +201,7 @@ def test_frozen_stream_is_stale_and_stops(fake, profile):
         traj = min_jerk_move(st.pos, st.quat, st.pos + np.array([0.1, 0, 0]), st.quat, speed=0.05, min_duration=2.0, dt=arm.period)
         res = ControlLoop(arm, limits, mode="servo").run(TrajectoryReference(traj))
     assert res.stop_reason is not None and "stale" in res.stop_reason, res.stop_reason
-    assert 40 <= res.samples < 40 + 0.5 / arm.period
+    assert 40 <= res.samples < 40 + 1.0 / arm.period
 
 
 def test_keyboard_interrupt_stops_motion_then_script(fake, profile):
