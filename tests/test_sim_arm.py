@@ -336,7 +336,12 @@ def test_begin_episode_resets_operator_and_goes_home(profile):
     arm.begin_episode(3)
     assert op.resets == [3]
     assert np.linalg.norm(arm.state().pos - home) < 1e-9
-    assert arm.mode == "servo"
+    assert np.linalg.norm(arm.state().lin_vel) == 0.0
+    assert arm.mode == "teach"  # the person takes the handle again
+    arm.stop()
+    _run(arm, 0.1)
+    arm.begin_episode(4)
+    assert arm.mode == "servo" and op.resets == [3, 4]
 
 
 def test_impedance_push_deflects_by_force_over_stiffness(profile):

@@ -523,8 +523,12 @@ class SimArm(Arm):
         return self._mode
 
     def reset_to_home(self) -> None:
-        """Put the arm back at the home configuration at rest (time goes on) and hold there."""
+        """Put the arm back at the home configuration at rest (time goes on).
+
+        Teach mode stays on (the person takes the handle again); any other mode holds the home pose.
+        """
         m, d = self.model, self._need()
+        teaching = self._mode == _TEACH
         d.qpos[:] = self.sm.home_q
         d.qvel[:] = 0.0
         d.qacc_warmstart[:] = 0.0
@@ -532,6 +536,9 @@ class SimArm(Arm):
         d.qfrc_applied[:] = 0.0
         mujoco.mj_forward(m, d)
         self._hold_here()
+        if teaching:
+            self._mode = _TEACH
+            self._set_gains(False)
         self._step += 1
         self._measure()
 
