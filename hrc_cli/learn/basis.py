@@ -2,9 +2,11 @@
 
 Offsets (Eqs. 5-10), the commanded speed factor (Eq. 3, 11) and the covariance elements
 (Eqs. 13, 14, 21) are all "encoded as a linear combination of RBFs" of the phase ``s`` in (0, 1].
-We use the normalised form ``f(s) = sum_i w_i psi_i(s) / sum_i psi_i(s)`` with
-``psi_i(s) = exp(-h_i (s - c_i)^2)``; centres are spaced evenly in time at nu = 1
-(``c_i = exp(-alpha_x t_i / tau)``), widths ``h_i = width / (c_{i+1} - c_i)^2`` as in a DMP.
+We use the normalised form ``f(s) = sum_i w_i psi_i(s) / sum_i psi_i(s)``. Choice: the Gaussians are
+placed evenly in nominal time, i.e. in ``u = ln(s) / ln(s_end)`` (so ``c_i = exp(-alpha_x t_i / tau)``
+as in a DMP), and are Gaussian *in u*, ``psi_i = exp(-h (u - u_i)^2)`` with ``h = width / du^2``;
+Gaussians in ``s`` with widths from the local spacing are lopsided where the spacing changes
+fast (near ``s = 1``) and fit worse there, right where the rod leaves its groove.
 Weights are fitted by ridge-regularised least squares on the aligned samples of one cycle.
 """
 
@@ -21,23 +23,20 @@ class PhaseBasis:
 
     n: int
     phase_end: float = 0.01
-    width: float = 1.0
+    width: float = 0.2  # h = width / du^2: wide enough that the normalised sum is smooth, not a staircase
 
     @property
     def centres(self) -> np.ndarray:
+        """Centres as phases ``c_i`` (n,)."""
         return np.exp(np.log(self.phase_end) * np.linspace(0.0, 1.0, self.n))
-
-    @property
-    def widths(self) -> np.ndarray:
-        c = self.centres
-        d = np.abs(np.diff(c))
-        d = np.concatenate([d, d[-1:]])
-        return self.width / np.maximum(d, 1e-12) ** 2
 
     def features(self, s: np.ndarray) -> np.ndarray:
         """Normalised activations (N, n) at phases ``s`` (N,)."""
-        s = np.asarray(s, dtype=float).reshape(-1, 1)
-        psi = np.exp(-self.widths[None, :] * (s - self.centres[None, :]) ** 2)
+        s = np.clip(np.asarray(s, dtype=float).reshape(-1, 1), 1e-300, None)
+        u = np.log(s) / np.log(self.phase_end)
+        uc = np.linspace(0.0, 1.0, self.n)[None, :]
+        h = self.width * (self.n - 1) ** 2
+        psi = np.exp(-h * (u - uc) ** 2)
         total = psi.sum(axis=1, keepdims=True)
         return psi / np.maximum(total, 1e-300)
 

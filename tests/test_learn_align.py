@@ -1,0 +1,124 @@
+"""Alignment (seed 001 Sec. III, Eq. 22): projection with the crossing test, DTW, same phase."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hrc_cli.learn.align import (
+    OnlineProjector,
+    align,
+    dtw_align,
+    path_tangents,
+    phase_align,
+    project,
+    sample_at,
+)
+
+
+def _curve(u: np.ndarray) -> np.ndarray:
+    return np.column_stack([u, 0.2 * np.sin(3 * u), 0.1 * u * u])
+
+
+def test_projection_recovers_a_time_warp_on_noisy_dense_data():
+    rng = np.random.default_rng(1)
+    n = 2000
+    u = np.linspace(0, 1, n)
+    warp = u + 0.05 * np.sin(2 * np.pi * u)          # measured sample k sits at curve parameter warp[k]
+    ref = _curve(u)
+    meas = _curve(warp) + rng.normal(0, 1e-4, (n, 3))  # 0.1 mm noise, spacing ~0.6 mm
+    kappa = project(ref, meas)
+    true = np.interp(u, warp, np.arange(n))           # index whose parameter equals u_j
+    inner = slice(50, n - 50)
+    assert np.mean(np.abs(kappa[inner] - true[inner])) < 1.0
+    assert np.all(np.diff(kappa) >= 0)
+
+
+def test_projection_crossing_by_hand():
+    # reference points on the x axis, measured samples at x = 0, 1, 2, 3: plane x = 1.5 is crossed halfway
+    ref = np.array([[0.0, 0, 0], [1.5, 0, 0], [3.0, 0, 0]])
+    meas = np.array([[0.0, 1, 0], [1.0, 1, 0], [2.0, 1, 0], [3.0, 1, 0]])
+    tan = np.tile([1.0, 0, 0], (3, 1))
+    assert np.allclose(project(ref, meas, tan), [0.0, 1.5, 3.0])
+
+
+def test_fig2b_curvature_case_never_goes_back():
+    """Centre of curvature between the two paths (Fig. 2b): naive projection runs backwards, ours holds."""
+    th = np.linspace(0.1, np.pi / 2 - 0.1, 40)
+    ref = np.column_stack([np.cos(th), np.sin(th), np.zeros_like(th)])        # arc radius 1 about the origin
+    tan = np.column_stack([-np.sin(th), np.cos(th), np.zeros_like(th)])
+    # measured: the line x + y = -0.2 on the far side of the centre, walked in the tangent's direction
+    w = np.linspace(-0.8, 0.8, 400)
+    meas = np.column_stack([0.1 * -1 - w / np.sqrt(2), -0.1 + w / np.sqrt(2), np.zeros_like(w)])
+    # hand computation: plane j meets the line where the point lies at w_j = -0.2 (sin - cos) / (sin + cos)
+    w_naive = -0.2 * (np.sin(th) - np.cos(th)) / ((np.sin(th) + np.cos(th)) * np.sqrt(2)) * np.sqrt(2)
+    assert np.all(np.diff(w_naive) < 0)  # the unconstrained projection goes back
+    kappa = project(ref, meas, tan)
+    assert np.all(np.diff(kappa) >= 0)
+    # after the first plane, every later plane is already crossed: the previous point is kept
+    assert np.ptp(kappa[1:]) < 1.0 + 1e-9
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(min_value=0, max_value=10_000), st.floats(min_value=0.0, max_value=0.05))
+def test_projection_is_monotone_and_online_equals_batch(seed, noise):
+    rng = np.random.default_rng(seed)
+    m, n = int(rng.integers(5, 60)), int(rng.integers(5, 200))
+    ref = np.cumsum(rng.normal(0, 1, (m, 3)), axis=0)
+    meas = np.cumsum(rng.normal(0, 1, (n, 3)), axis=0) + rng.normal(0, noise, (n, 3))
+    kappa = project(ref, meas)
+    assert np.all(np.diff(kappa) >= 0)
+    assert kappa.min() >= 0 and kappa.max() <= n - 1
+    online = OnlineProjector(ref)
+    for x in meas:
+        online.update(x)
+    assert np.allclose(online.finish(), kappa)
+
+
+def test_online_projector_resolves_phases_during_the_cycle():
+    ref = np.column_stack([np.linspace(0, 1, 11), np.zeros(11), np.zeros(11)])
+    op = OnlineProjector(ref)
+    resolved = []
+    for x in np.linspace(0, 1, 101):
+        resolved += op.update([x, 0.01, 0.0])
+    assert [j for j, _ in resolved][:10] == list(range(10))  # known before the cycle ends
+    assert np.allclose([k for _, k in resolved[:10]], np.arange(10) * 10, atol=1e-9)
+
+
+def test_dtw_on_identical_paths_is_the_identity():
+    ref = _curve(np.linspace(0, 1, 50))
+    assert np.allclose(dtw_align(ref, ref), np.arange(50))
+
+
+def test_dtw_follows_a_stop():
+    ref = _curve(np.linspace(0, 1, 30))
+    meas = np.vstack([ref[:10], np.repeat(ref[10:11], 20, axis=0), ref[11:]])  # stands still at sample 10
+    kappa = dtw_align(ref, meas)
+    assert kappa[9] == pytest.approx(9)
+    assert kappa[10] == pytest.approx(10 + 9.5)
+    assert kappa[11] == pytest.approx(30)
+
+
+def test_phase_alignment_by_hand():
+    meas_phase = np.array([1.0, 0.8, 0.8, 0.6, 0.4])   # the robot stopped at phase 0.8 for one sample
+    kappa = phase_align(np.array([1.0, 0.9, 0.8, 0.5, 0.4]), meas_phase)
+    assert np.allclose(kappa, [0.0, 0.5, 1.0, 3.5, 4.0])
+
+
+def test_align_dispatch_and_errors():
+    ref = _curve(np.linspace(0, 1, 20))
+    for method in ("projection", "dtw"):
+        assert align(method, ref, ref).shape == (20,)
+    with pytest.raises(ValueError):
+        align("phase", ref, ref)
+    with pytest.raises(ValueError):
+        align("nearest", ref, ref)
+
+
+def test_sample_at_and_tangents():
+    v = np.arange(10.0)[:, None] * np.array([1.0, 2.0])
+    assert np.allclose(sample_at(v, np.array([0.5, 8.25, 20.0])), [[0.5, 1.0], [8.25, 16.5], [9.0, 18.0]])
+    t = path_tangents(np.array([[0.0, 0, 0], [1, 0, 0], [1, 0, 0], [2, 0, 0]]))
+    assert np.allclose(t[:, 0], 1.0)

@@ -1,0 +1,90 @@
+"""Stiffness learning: covariance, Frenet-Serret frame, Eq. 20 with bounds (seed 001 Eqs. 13-21)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hrc_cli.errors import ProfileError
+from hrc_cli.io.profiles import load_profile
+from hrc_cli.learn.stiffness import (
+    StiffnessBounds,
+    covariance_update,
+    damping_diag,
+    frenet_serret,
+    stiffness_path_frame,
+    to_base,
+    to_path_frame,
+)
+
+
+def test_covariance_update_two_cycles_by_hand():
+    sig = np.zeros((1, 3, 3))
+    d1 = np.array([[0.002, 0.0, 0.0]])
+    s1 = covariance_update(sig, d1, 0.5)                    # 0.5 * (0 + 0.5 * 4e-6) = 1e-6
+    assert np.allclose(s1[0], np.diag([1e-6, 0, 0]))
+    d2 = np.array([[0.0, 0.002, 0.002]])
+    s2 = covariance_update(s1, d2, 0.5)                     # 0.5 * (S1 + 0.5 * d d^T)
+    want = 0.5 * (np.diag([1e-6, 0, 0]) + 0.5 * np.outer(d2[0], d2[0]))
+    assert np.allclose(s2[0], want)
+    assert np.allclose(s2[0], s2[0].T)
+
+
+def test_frenet_serret_frame_of_a_helix():
+    r, c = 2.0, 0.5
+    t = np.linspace(0, 4 * np.pi, 200)
+    vel = np.column_stack([-r * np.sin(t), r * np.cos(t), np.full_like(t, c)])
+    acc = np.column_stack([-r * np.cos(t), -r * np.sin(t), np.zeros_like(t)])
+    R = frenet_serret(vel, acc)
+    k = np.sqrt(r * r + c * c)
+    T = np.column_stack([-r * np.sin(t), r * np.cos(t), np.full_like(t, c)]) / k
+    N = np.column_stack([-np.cos(t), -np.sin(t), np.zeros_like(t)])     # points to the axis
+    B = np.column_stack([c * np.sin(t), -c * np.cos(t), np.full_like(t, r)]) / k
+    assert np.allclose(R[:, :, 0], T)
+    assert np.allclose(R[:, :, 1], N)
+    assert np.allclose(R[:, :, 2], B)
+    assert np.allclose(np.einsum("gji,gjk->gik", R, R), np.eye(3))      # orthonormal
+
+
+def test_frenet_serret_suspends_when_stopped_or_straight():
+    vel = np.array([[1.0, 0, 0], [1.0, 0.1, 0], [0.0, 0, 0], [0.0, 1.0, 0], [0.0, 1.0, 0]])
+    acc = np.array([[0.0, 1, 0], [0.0, 1, 0], [0.0, 0, 0], [0.0, 0, 0], [0.0, 0, 0]])
+    R = frenet_serret(vel, acc)
+    assert np.allclose(R[2], R[1])                     # stopped: frame held
+    assert np.allclose(R[3][:, 2], R[1][:, 2])         # straight: binormal held (z)
+    assert np.allclose(R[3][:, 0], [0, 1, 0])          # tangent follows the motion
+    assert np.allclose(R[3][:, 1], np.cross(R[3][:, 2], R[3][:, 0]))
+    straight = frenet_serret(np.tile([1.0, 0, 0], (3, 1)), np.zeros((3, 3)))
+    assert np.allclose(straight[0][:, 2], [0, 0, 1])  # no bend yet: binormal closest to world z
+
+
+def test_eq20_stiffness_and_bounds():
+    b = StiffnessBounds(k_max=3000, k_min=100, var_floor=1e-6, kt_max=2000, kt_min=500, nu_var_floor=0.01)
+    sig = np.zeros((3, 3, 3))
+    sig[1] = np.diag([0, 1e-6, 3e-6])        # K = k_max eps / (Sigma + eps) = 1500, 750
+    sig[2] = np.diag([0, 1.0, 1.0])          # huge variance: floor
+    sig_nu = np.array([0.0, 0.01, 100.0])
+    kd = stiffness_path_frame(sig, sig_nu, b)
+    assert np.allclose(kd[0], [2000, 3000, 3000])          # no variance: the upper bounds
+    assert np.allclose(kd[1], [1000, 1500, 750])
+    assert np.allclose(kd[2], [500, 100, 100])             # lower bounds
+    R = np.tile(np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]), (3, 1, 1))  # tangent along y
+    K = to_base(kd, R)
+    assert np.allclose(K[1] @ np.array([0, 1.0, 0]), [0, 1000, 0])        # tangential stiffness along y
+    assert np.allclose(damping_diag(np.array([[400.0, 100.0, 0.0]]), 4.0, 1.0), [[80.0, 40.0, 0.0]])
+
+
+def test_covariance_in_the_path_frame():
+    R = np.array([[[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]])   # t = y, n = -x, b = z
+    sig = np.array(np.diag([4.0, 1.0, 9.0]))[None]
+    assert np.allclose(to_path_frame(sig, R)[0], np.diag([1.0, 4.0, 9.0]))
+
+
+def test_negative_stiffness_bound_is_a_profile_error(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('extends = "rod-groove"\n[stiffness]\nk_min = -50.0\n')
+    with pytest.raises(ProfileError, match=r"\[stiffness\]\.k_min: must be >= 0"):
+        StiffnessBounds.from_profile(load_profile(bad))
+    bad.write_text('extends = "rod-groove"\n[stiffness]\nk_min = 5000.0\n')
+    with pytest.raises(ProfileError, match="must be <= k_max"):
+        StiffnessBounds.from_profile(load_profile(bad))
