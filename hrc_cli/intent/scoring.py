@@ -17,6 +17,7 @@ Definitions (also in docs/intent-impulse.md):
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -29,7 +30,7 @@ def segments(truth: np.ndarray, mask: np.ndarray) -> list[tuple[int, int, int]]:
         return []
     out: list[tuple[int, int, int]] = []
     start = idx[0]
-    for a, b in zip(idx[:-1], idx[1:], strict=True):
+    for a, b in itertools.pairwise(idx):
         if b != a + 1 or truth[b] != truth[a]:
             out.append((int(start), int(a) + 1, int(truth[a])))
             start = b

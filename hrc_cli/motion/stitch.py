@@ -119,6 +119,7 @@ class Stitcher:
             self._pos[int(k)], self._dp[int(k)], self._quat[int(k)] = pos.tolist(), dp.tolist(), quat.tolist()
         rates = [1.0 / tau for tau in self.taus.values()]
         span = max(rates) - min(rates) if len(rates) > 1 else max(rates)
+        self._build_tangents()
         self.blend_s = float(blend_s)
         self.max_rate_change = math.inf if blend_s <= 0 else span / blend_s  # (1/s) per s
         self.reset()
@@ -174,17 +175,28 @@ class Stitcher:
         return StitchPoint(pos, vel, quat, s, r, self.taus[code], code, s >= self.end)
 
     def tangent(self) -> tuple[float, float, float]:
-        """Unit direction of the path at the current progress (for the classifier at low speed)."""
-        f = min(self.progress / self.ds, len(self.grid) - 1.0)
-        i = int(f)
-        d = self._dp[CONSTANT if CONSTANT in self._dp else next(iter(self._dp))]
-        # look slightly ahead (at the very start the DMP velocity is zero), then back (at the end)
-        for j in (*range(i, len(d)), *range(min(i, len(d) - 1), -1, -1)):
-            v = d[j]
-            n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-            if n > 1e-6:
-                return (v[0] / n, v[1] / n, v[2] / n)
-        return (0.0, 0.0, 0.0)
+        """Unit direction of the path at the current progress (for the classifier at low speed).
+
+        Where the path velocity is zero (its very start and end) the nearest non-zero one is used.
+        """
+        i = min(int(self.progress / self.ds), len(self.grid) - 1)
+        return self._tangents[i]
+
+    def _build_tangents(self, lookahead: float = 0.001) -> None:
+        """Per grid point: the direction to the first point ``lookahead`` m further along the path
+        (robust where the velocity is ~0 and a rollout may creep backwards by micrometres), or from
+        the point that far back near the end."""
+        pos = self.arrays[CONSTANT if CONSTANT in self.arrays else next(iter(self.arrays))]["pos"]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
+        n = len(pos)
+        ahead = np.minimum(np.searchsorted(arc, arc + lookahead), n - 1)
+        back = np.maximum(np.searchsorted(arc, arc - lookahead) - 1, 0)
+        d = pos[ahead] - pos
+        use_back = np.linalg.norm(d, axis=1) < 0.5 * lookahead
+        d[use_back] = (pos - pos[back])[use_back]
+        norm = np.linalg.norm(d, axis=1)
+        norm[norm < 1e-12] = np.inf
+        self._tangents = [tuple(row) for row in (d / norm[:, None]).tolist()]
 
     def reference(self, code: int = CONSTANT) -> Trajectory:
         """Trajectory ``code`` on the progress grid as a Trajectory (time = progress × its tau)."""

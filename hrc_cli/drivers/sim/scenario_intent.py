@@ -11,7 +11,7 @@ at the handle in the way Eq. 11 reads them. This module makes such operators:
   while pushing (``f > 0``), decelerate eases or pulls, constant holds; the force stays in
   ``[floor, ceiling]`` N before the final deceleration (termination), which may pull back.
 * :class:`ImpulseOperator` — the :class:`~hrc_cli.drivers.sim.operator.OperatorModel` that applies
-  that force at the handle along the robot's direction of motion (the path's start tangent while
+  that force at the handle along the panel's direction of motion (the path's start tangent while
   standing), with a slow sideways wander, a physiological 8-12 Hz tremor force and white noise.
 * :func:`offline_episode` — the same operator in a kinematic closed loop with the classifier and
   the stitcher (ideal position control, the sensor reads the operator's force plus noise): the
@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from hrc_cli.drivers.sim.operator import register_operator
 from hrc_cli.drivers.sim.plan import Plan, SpeedSegment, build_plan
 from hrc_cli.drivers.sim.scenarios import episode_rng, register_scenario
 from hrc_cli.io.profiles import Profile
@@ -68,6 +69,7 @@ class ForceStyle:
     tremor_rms: float = 0.08                         # N RMS per axis, 8-12 Hz tremor force
     wander_rms: float = 0.4                          # N RMS, slow sideways force (perpendicular)
     torque_noise_std: float = 0.02                   # N·m
+    direction_s: float = 0.3                         # s, lag of the person's sense of the direction of motion
 
 
 @dataclass
@@ -109,7 +111,7 @@ class IntentTimeline:
 
     def tabulate(self, dt: float = 0.001) -> dict[str, np.ndarray]:
         """Tables on a uniform clock: ``t``, true ``code``, force ``rate`` (N/s) and ``force`` (N) along motion."""
-        n = int(math.ceil(self.duration / dt)) + 1
+        n = math.ceil(self.duration / dt) + 1
         t = np.arange(n) * dt
         target = np.zeros(n)
         edges = self.change_times()
@@ -257,6 +259,7 @@ def style_from_profile(profile: Profile) -> ForceStyle:
         blend_s=s.float("blend_s", d.blend_s, min=0.0, max=1.0), noise_std=s.float("noise_std", d.noise_std, min=0.0),
         tremor_rms=s.float("tremor_rms", d.tremor_rms, min=0.0), wander_rms=s.float("wander_rms", d.wander_rms, min=0.0),
         torque_noise_std=s.float("torque_noise_std", d.torque_noise_std, min=0.0),
+        direction_s=s.float("direction_s", d.direction_s, min=0.0, max=10.0),
     )
 
 
@@ -301,7 +304,7 @@ def _plan(kind: str, profile: Profile, episode: int, rng: np.random.Generator) -
     return plan
 
 
-for _kind in ("intent-curved", "intent-line-x", "intent-line-y", "intent-line-z", "intent-random"):
+for _kind in ("intent-curved", "intent-line-x", "intent-line-y", "intent-line-z", "intent-random"):  # = KINDS
     register_scenario(_kind)(lambda profile, episode, rng, _k=_kind: _plan(_k, profile, episode, rng))
 
 
@@ -340,18 +343,50 @@ class _ForceNoise:
         return [out[k] + float(white[k]) for k in range(3)], self.wander[i]
 
 
+def follow_direction(u: tuple[float, float, float], lin_vel: Any, dt: float, time_constant: float
+                     ) -> tuple[float, float, float]:
+    """The person's sense of the direction of motion: ``u`` turned towards v/|v| with a first-order lag
+    (``time_constant`` s); held while the panel is slower than 1 mm/s. Pushing along the instantaneous
+    velocity instead makes a 'follower force' that excites the arm's servo (a 10 Hz limit cycle)."""
+    vx, vy, vz = (float(v) for v in lin_vel)
+    sp = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if sp <= 0.001 or dt <= 0.0:
+        return u
+    a = min(1.0, dt / max(time_constant, 1e-9))
+    x, y, z = u[0] + a * (vx / sp - u[0]), u[1] + a * (vy / sp - u[1]), u[2] + a * (vz / sp - u[2])
+    n = math.sqrt(x * x + y * y + z * z)
+    return (x / n, y / n, z / n) if n > 1e-12 else u
+
+
+def _conj(q: Any) -> tuple[float, float, float, float]:
+    return (-float(q[0]), -float(q[1]), -float(q[2]), float(q[3]))
+
+
+def _rotate(q: Any, v: Any) -> tuple[float, float, float]:
+    """Rotate vector ``v`` by unit quaternion ``q`` (x, y, z, w), scalar math."""
+    x, y, z, w = (float(c) for c in q)
+    vx, vy, vz = (float(c) for c in v)
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + y * tz - z * ty, vy + w * ty + z * tx - x * tz, vz + w * tz + x * ty - y * tx)
+
+
 def _perp(u: tuple[float, float, float], w: list[float]) -> tuple[float, float, float]:
     d = u[0] * w[0] + u[1] * w[1] + u[2] * w[2]
     return (w[0] - d * u[0], w[1] - d * u[1], w[2] - d * u[2])
 
 
+KINDS = ("intent-curved", "intent-line-x", "intent-line-y", "intent-line-z", "intent-random")
+
+
+@register_operator(*KINDS)
 class ImpulseOperator:
     """The person at the handle of an intent scenario (an OperatorModel for ``SimArm``).
 
     Force = f(t) · u + wander ⟂ u + tremor + noise, with f(t) the timeline's force along the motion,
-    ``u`` the robot's direction of motion (above 5 mm/s; below it the last one, at first the path's
-    start tangent). Time is
-    counted from the episode's first call.
+    ``u`` the lagged direction of motion of the panel's centre (the hand's velocity corrected by
+    ``ω × r`` with ``r`` the hand-to-centre offset seen at the grip; see :func:`follow_direction`),
+    at first the plan's start tangent. The episode's clock starts once, after :meth:`reset`, the handle has rested for
+    ``grip_after_s`` (the person grips it when the approach to the start is done).
     """
 
     def __init__(self, profile: Profile, *, seed: int = 0, task: str | None = None) -> None:
@@ -360,9 +395,16 @@ class ImpulseOperator:
         self.profile = profile
         self.seed = int(seed)
         self.kind = scenario_kind(profile, task)
-        self.reset(0)
+        self._prepare(0)
+        self.active = False  # nobody pushes until the first episode begins (approach, F/T zeroing)
+        self.grip_after_s = 0.25  # s: the clock starts when the handle has rested this long
 
     def reset(self, episode: int) -> None:
+        """Episode ``episode`` begins: draw its timeline; its clock starts at the next ``wrench`` call."""
+        self._prepare(episode)
+        self.active = True
+
+    def _prepare(self, episode: int) -> None:
         rng = episode_rng(self.seed, episode)
         self.plan = _plan(self.kind, self.profile, episode, rng)
         self.timeline: IntentTimeline = self.plan.meta["intent_timeline"]
@@ -375,6 +417,9 @@ class ImpulseOperator:
         d = path[k] - path[0]
         self.start_dir = tuple((d / max(np.linalg.norm(d), 1e-12)).tolist())
         self._t0: float | None = None
+        self._rest_since: float | None = None
+        self._t_last: float | None = None
+        self._r_body: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._force = (0.0, 0.0, 0.0)
         self._u = self.start_dir
 
@@ -384,10 +429,9 @@ class ImpulseOperator:
         return self._f[i], int(self._c[i])
 
     def applied(self, t_ep: float, lin_vel: Any) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        vx, vy, vz = (float(v) for v in lin_vel)
-        sp = math.sqrt(vx * vx + vy * vy + vz * vz)
-        u = (vx / sp, vy / sp, vz / sp) if sp > 0.005 else self._u  # slow: keep the last direction
-        self._u = u
+        dt = t_ep - self._t_last if self._t_last is not None else 0.0
+        self._t_last = t_ep
+        u = self._u = follow_direction(self._u, lin_vel, dt, self.timeline.style.direction_s)
         f_par, _ = self.along(t_ep)
         noise, wander = self.noise.force(t_ep)
         w = _perp(u, wander)
@@ -401,15 +445,36 @@ class ImpulseOperator:
 
     def wrench(self, t: float, pos: np.ndarray, quat: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
+        if not self.active:
+            return np.zeros(3), np.zeros(3)
         if self._t0 is None:
+            # the person takes the handle once the panel has rested for grip_after_s (after the approach)
+            if float(np.linalg.norm(lin_vel)) > 0.002 or self._rest_since is None:
+                self._rest_since = float(t)
+                return np.zeros(3), np.zeros(3)
+            if float(t) - self._rest_since < self.grip_after_s:
+                return np.zeros(3), np.zeros(3)
             self._t0 = float(t)
-        f, tq = self.applied(float(t) - self._t0, lin_vel)
+            # where the panel's centre (the plan's start, where the approach put the TCP) is seen from
+            # the hand, in the handle frame: the person pushes along the panel's motion, not the hand's
+            self._r_body = _rotate(_conj(quat), tuple(float(a - b) for a, b in zip(self.plan.pos[0], pos, strict=True)))
+        w = [float(x) for x in ang_vel]
+        r = _rotate(quat, self._r_body)
+        v = [float(x) for x in lin_vel]
+        v_centre = (v[0] + w[1] * r[2] - w[2] * r[1], v[1] + w[2] * r[0] - w[0] * r[2], v[2] + w[0] * r[1] - w[1] * r[0])
+        f, tq = self.applied(float(t) - self._t0, v_centre)
         return np.array(f), np.array(tq)
 
     def ground_truth(self, t: float) -> dict[str, np.ndarray | float]:
+        if not self.active:
+            return {}
         t_ep = 0.0 if self._t0 is None else float(t) - self._t0
         f_par, code = self.along(t_ep)
-        return {"intention": float(code), "force_along": f_par, "force": np.array(self._force),
+        edges = self.timeline.change_times()
+        seg = int(np.searchsorted(edges, t_ep, side="right")) - 1
+        if t_ep >= self.timeline.motion_end:
+            seg = -2  # resting after the motion (-1: before it)
+        return {"intention": float(code), "segment": float(seg), "force_along": f_par, "force": np.array(self._force),
                 "torque": np.zeros(3), "done": float(t_ep >= self.timeline.duration),
                 "pos": self.plan.pos[min(int(t_ep / self.plan.dt), len(self.plan.pos) - 1)]}
 
@@ -475,7 +540,7 @@ def offline_episode(timeline: IntentTimeline, classifier: Any, stitcher: Any, *,
     for k in range(n):
         t = k * dt
         sp = math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
-        u = (vel[0] / sp, vel[1] / sp, vel[2] / sp) if sp > 0.005 else u
+        u = follow_direction(u, vel, dt, timeline.style.direction_s)
         i = min(int(t / 0.001), f_tab.size - 1)
         f_par = float(f_tab[i])
         nz, wander = noise.force(t)

@@ -1,0 +1,187 @@
+"""Reports of force-impulse intention runs (seed paper 000, Sec. 4.3, Fig. 11).
+
+* :func:`report` — ``hrc report runs/NAME`` for a run directory of mode ``impulse``: the per-run
+  table and the averages of ``summary.json``, figures regenerated from the per-run ``.npz``.
+* :func:`run_figures` — per run: ``<stem>-intent.png`` (intention estimated vs true with 1 / 0 / −1 as in
+  Fig. 11, force along the motion, force impulse, TCP speed and the tau followed) and
+  ``<stem>-path.png`` (executed vs generalised trajectory, x/y/z over progress and in 3D).
+* :func:`recording_section` — the "intention timeline" section of ``hrc report REC.mcap``: runs the
+  streaming classifier offline over the recording's ``/tcp/wrench`` and ``/tcp/twist``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrc_cli.errors import InputError
+from hrc_cli.ui import Ui
+
+_NAMES = {1: "accelerate", 0: "constant", -1: "decelerate"}
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def timeline_figure(t: np.ndarray, estimate: np.ndarray, truth: np.ndarray | None, force: np.ndarray,
+                    impulse: np.ndarray, speed: np.ndarray, target: Path, *, title: str = "",
+                    tau: np.ndarray | None = None, thresholds: Mapping[str, float] | None = None) -> Path:
+    """Fig. 11-style figure: intention (1/0/−1) estimated vs true, force (N), impulse (N/s), speed (m/s)."""
+    plt = _plt()
+    rows = 4 if tau is None else 5
+    fig, axes = plt.subplots(rows, 1, figsize=(11, 2.0 * rows + 0.6), sharex=True)
+    ax = axes[0]
+    if truth is not None and np.any(np.isfinite(truth)):
+        ax.step(t, truth, where="post", color="0.55", lw=2.4, label="true")
+    ax.step(t, estimate, where="post", color="tab:green", lw=1.2, label="estimated")
+    ax.set_yticks([-1, 0, 1], ["−1 decel.", "0 const.", "1 accel."])
+    ax.set_ylim(-1.4, 1.4)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.set_ylabel("intention")
+    axes[1].plot(t, force, lw=0.9)
+    axes[1].set_ylabel("v̂·f_H (N)")
+    axes[2].plot(t, impulse, lw=0.9, color="tab:orange")
+    if thresholds and "impulse" in thresholds:
+        for s in (1, -1):
+            axes[2].axhline(s * thresholds["impulse"], color="0.5", lw=0.8, ls="--")
+    axes[2].set_ylabel("v̂·df_H (N/s)")
+    axes[3].plot(t, speed, lw=0.9, color="tab:purple")
+    if thresholds and "operation_speed" in thresholds:
+        axes[3].axhline(thresholds["operation_speed"], color="0.5", lw=0.8, ls="--")
+    axes[3].set_ylabel("|v| (m/s)")
+    if tau is not None:
+        axes[4].step(t, tau, where="post", color="tab:red", lw=1.0)
+        axes[4].set_ylabel("tau followed")
+    axes[-1].set_xlabel("t (s)")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(target, dpi=110)
+    plt.close(fig)
+    return target
+
+
+def path_figure(executed: np.ndarray, reference: np.ndarray, target: Path, *, title: str = "") -> Path:
+    """Executed TCP path vs the generalised (tau = 1) trajectory: 3D view and x, y, z."""
+    plt = _plt()
+    fig = plt.figure(figsize=(11, 4.2))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax.plot(*reference.T, color="0.5", lw=2.5, label="generalised (tau 1.0)")
+    ax.plot(*executed.T, color="tab:blue", lw=1.0, label="executed")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.legend(fontsize=8)
+    ax2 = fig.add_subplot(1, 2, 2)
+    for k, c in enumerate("xyz"):
+        ax2.plot(np.linspace(0, 1, reference.shape[0]), reference[:, k], color="0.6", lw=2.5)
+        ax2.plot(np.linspace(0, 1, executed.shape[0]), executed[:, k], lw=1.0, label=c)
+    ax2.set_xlabel("fraction of samples")
+    ax2.set_ylabel("position (m)")
+    ax2.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(target, dpi=110)
+    plt.close(fig)
+    return target
+
+
+def run_figures(data: Mapping[str, np.ndarray], reference: np.ndarray, out_dir: Path, stem: str,
+                taus: Mapping[int, float] | None = None) -> list[Path]:
+    """The two PNGs of one run (see the module docstring)."""
+    t = np.asarray(data["t"], float)
+    t = t - t[0] if t.size else t
+    truth = np.asarray(data["truth"], float) if "truth" in data else None
+    tau = np.asarray(data["tau"], float) if "tau" in data else None
+    a = timeline_figure(t, data["est"], truth, data["force"], data["impulse"], data["speed"],
+                        out_dir / f"{stem}-intent.png", title=f"{stem}: intention, force, impulse, speed", tau=tau)
+    moving = np.flatnonzero(np.asarray(data["progress"]) > 0)
+    executed = np.asarray(data["pos"])[moving[0]:] if moving.size else np.asarray(data["pos"])
+    b = path_figure(executed, reference, out_dir / f"{stem}-path.png", title=f"{stem}: executed vs generalised")
+    return [a, b]
+
+
+def report(path: Path, *, ui: Ui, out_dir: Path | None, options: Mapping[str, Any]) -> dict[str, Any]:
+    """``hrc report runs/NAME`` for an impulse run: table, averages, figures (regenerated from the .npz)."""
+    try:
+        summary = json.loads((path / "summary.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}/summary.json: cannot read: {exc}") from None
+    if summary.get("mode") != "impulse" or "runs" not in summary:
+        raise InputError(f"{path}/summary.json: not an impulse run summary")
+    out = Path(out_dir) if out_dir is not None else path
+    out.mkdir(parents=True, exist_ok=True)
+    figures: list[str] = []
+    for r in summary["runs"]:
+        npz = path / f"run-{int(r['run']):02d}-intent.npz"
+        if npz.exists():
+            with np.load(npz) as z:
+                data = {k: z[k] for k in z.files}
+            figures += [str(p) for p in run_figures(data, data["reference"], out, npz.stem.replace("-intent", ""))]
+    from hrc_cli.sessions.impulse import print_summary
+
+    print_summary(ui, summary)
+    ui.table("segments of run 0 (true intention, share of samples estimated right after settling, delay)",
+             ["#", "intention", "start (s)", "share (%)", "delay (ms)", "recognised"],
+             [[i, _NAMES.get(int(s["code"]), s["code"]), s["t_start"], s["share"] * 100,
+               (s["delay_s"] or float("nan")) * 1e3, "yes" if s["recognised"] else "no"]
+              for i, s in enumerate(summary["runs"][0].get("per_segment", []))] if summary["runs"] else [])
+    keys = ("n_runs", "segment_accuracy", "sample_accuracy", "detection_delay_mean_s", "standstill_false_accel",
+            "hausdorff_mean_m", "hausdorff_max_m", "classifier_us_p50", "rejected_samples", "scenario", "driver")
+    return {"mode": "impulse", "path": str(path), **{k: summary.get(k) for k in keys}, "figures": figures}
+
+
+def recording_section(rec: Any, *, ui: Ui, out_dir: Path | None, options: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The intention timeline the streaming classifier infers from a recording (``hrc report REC.mcap``).
+
+    Skipped (None) when the recording has no wrench or twist topic — a teach recording of the hand
+    alone, for instance. Thresholds from ``--profile`` (``[intent]``), defaults otherwise.
+    """
+    from hrc_cli.intent.impulse import PHASES, ImpulseParams, classify_recording
+    from hrc_cli.io.profiles import load_profile
+
+    streams = getattr(rec, "streams", {})
+    if "/tcp/wrench" not in streams or "/tcp/twist" not in streams:
+        return None
+    profile = options.get("profile") if isinstance(options, Mapping) else None
+    params = ImpulseParams.from_profile(load_profile(profile)) if profile is not None else ImpulseParams()
+    out = classify_recording(rec, params)
+    t, code = out["t"], out["intention"]
+    changes = int(np.count_nonzero(np.diff(code))) if code.size > 1 else 0
+    dt = np.diff(t, append=t[-1]) if t.size else t
+    share = {_NAMES[c]: float(np.sum(dt[code == c]) / max(float(np.sum(dt)), 1e-12)) for c in (1, 0, -1)}
+    truth = None
+    if "/operator/intention" in streams:
+        s = streams["/operator/intention"]
+        try:
+            truth = np.interp(t, s.t, s.column("intention"))
+            truth = np.round(truth)
+        except (KeyError, ValueError):
+            truth = None
+    result: dict[str, Any] = {
+        "samples": int(t.size), "changes": changes, "time_share": share, **out["counters"],
+        "phases": {name: int(np.sum(out["phase"] == i)) for i, name in enumerate(PHASES)},
+    }
+    if truth is not None:
+        result["agreement_with_recorded_truth"] = float(np.mean(truth == code))
+    ui.table(f"intention timeline inferred from {getattr(rec, 'path', 'recording')}",
+             ["intention", "time share (%)"], [[k, v * 100] for k, v in share.items()])
+    ui.info(f"{changes} changes of intention; {out['counters']['rejected']} samples rejected (NaN/saturated)")
+    if out_dir is not None and t.size:
+        stem = Path(getattr(rec, "path", "recording")).stem
+        fig = timeline_figure(t - t[0], code, truth, out["force"], out["impulse"], out["speed"],
+                              Path(out_dir) / f"{stem}-intention.png", title=f"{stem}: inferred intention",
+                              thresholds={"impulse": params.impulse_threshold, "operation_speed": params.operation_speed})
+        result["figure"] = str(fig)
+    return result

@@ -1,0 +1,339 @@
+"""`hrc collaborate --intent impulse`: the robot reads accelerate / constant / decelerate from the
+operator's force impulse and follows the matching speed-generalised trajectory (seed paper 000,
+Secs. 3.3 and 4.3).
+
+Per run: approach the start, begin the episode (the simulated operator draws its intention timeline),
+then one control loop in which, every period,
+
+    state → ImpulseClassifier.update (Kalman, Eq. 11, Fig. 4 phases) → Stitcher.step (tau 0.7/1.0/1.3)
+          → servo to the stitched reference → record (+ /intent/estimate)
+
+and score it: intention accuracy per segment and per sample, detection delay, standstill false
+accelerations (only where the driver knows the truth: the sim), and the Hausdorff distance of Eq. 13
+from the executed TCP path to the generalised (tau = 1.0) trajectory. Writes ``run-NN.mcap``,
+``run-NN-intent.png``, ``run-NN-path.png`` and ``summary.json`` (``"mode": "impulse"``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrc_cli.errors import HrcError, InputError
+from hrc_cli.intent.impulse import PHASE_CODE, ImpulseClassifier, ImpulseParams
+from hrc_cli.intent.scoring import score
+from hrc_cli.io.profiles import Profile
+from hrc_cli.motion.stitch import ACCELERATE, CONSTANT, DECELERATE, Stitcher, speed_trajectories
+from hrc_cli.sessions import SessionArgs
+
+ESTIMATE_TOPIC = "/intent/estimate"
+
+
+@dataclass(frozen=True)
+class IntentConfig:
+    """``[intent]`` keys of the session (taus, duration of the tau = 1 trajectory, blend, start/goal)."""
+
+    taus: dict[int, float]
+    duration: float
+    blend_s: float
+    settle_s: float
+    start: np.ndarray | None
+    goal: np.ndarray | None
+
+    @classmethod
+    def from_profile(cls, profile: Profile) -> IntentConfig:
+        s = profile.section("intent")
+        taus = {
+            ACCELERATE: s.float("tau_accelerate", 0.7, min=0.05, max=10.0),
+            CONSTANT: s.float("tau_constant", 1.0, min=0.05, max=10.0),
+            DECELERATE: s.float("tau_decelerate", 1.3, min=0.05, max=10.0),
+        }
+        if not taus[ACCELERATE] <= taus[CONSTANT] <= taus[DECELERATE]:
+            raise s.error("tau_accelerate", "expected tau_accelerate <= tau_constant <= tau_decelerate")
+        return cls(
+            taus=taus,
+            duration=s.float("duration", 12.0, min=0.5, max=600.0),
+            blend_s=s.float("blend_s", 0.1, min=0.0, max=5.0),
+            settle_s=s.float("settle_s", 0.15, min=0.0, max=2.0),
+            start=s.vector("start", 3) if s.has("start") else None,
+            goal=s.vector("goal", 3) if s.has("goal") else None,
+        )
+
+
+def demo_from_profile(profile: Profile, dt: float = 0.002) -> Any:
+    """The curtain-wall teach demonstration (seed 000 Fig. 6) from the profile's ``[scenario]``
+    waypoints/orientations/duration, sampled like a recording (used when no ``--skill`` is given)."""
+    from hrc_cli.drivers.sim.plan import build_plan, default_segments
+    from hrc_cli.drivers.sim.scenarios import TOOL_DOWN, read_points, read_quats
+    from hrc_cli.motion.trajectory import Trajectory
+
+    sec = profile.section("scenario")
+    if not sec.has("waypoints"):
+        raise InputError(f"{profile.path}: no --skill given and [scenario] has no waypoints to build the demo from")
+    wp = read_points(sec, "waypoints")
+    quats = read_quats(sec, "orientations", wp.shape[0], TOOL_DOWN)
+    duration = sec.float("duration", 4.0, min=0.2, max=600.0)
+    plan = build_plan(wp, default_segments(duration, 0.0), quats=quats, name="demo")
+    t = np.arange(plan.s.size) * plan.dt
+    keep = slice(None, None, max(1, round(dt / plan.dt)))
+    return Trajectory(t[keep], plan.pos[keep], plan.quat[keep], {"source": f"{profile.path} [scenario] waypoints"})
+
+
+def load_dmp(args: SessionArgs) -> tuple[Any, str]:
+    """The skill: ``--skill FILE`` or a DMP fitted to the profile's demonstration."""
+    from hrc_cli.motion.dmp import CartesianDMP, DmpParams
+
+    if args.skill is not None:
+        from hrc_cli.io.skillfile import load_skill
+
+        return load_skill(args.skill), str(args.skill)
+    demo = demo_from_profile(args.profile)
+    return CartesianDMP.fit(demo, DmpParams.from_profile(args.profile)), demo.meta["source"]
+
+
+def endpoints(args: SessionArgs, cfg: IntentConfig, dmp: Any) -> tuple[np.ndarray, np.ndarray, str]:
+    """Start and goal (m): ``[intent] start/goal``, else the intent scenario's, else the skill's own."""
+    kind = None
+    if args.driver == "sim":
+        from hrc_cli.drivers.sim.scenarios import scenario_kind
+
+        kind = scenario_kind(args.profile, args.task)
+    start = cfg.start
+    goal = cfg.goal
+    if (start is None or goal is None) and kind is not None and kind.startswith("intent-"):
+        from hrc_cli.drivers.sim.scenario_intent import endpoints as scenario_endpoints
+
+        s0, g0 = scenario_endpoints(kind)
+        start = s0 if start is None else start
+        goal = g0 if goal is None else goal
+    start = dmp.start_pos if start is None else start
+    goal = dmp.goal_pos if goal is None else goal
+    return np.asarray(start, float), np.asarray(goal, float), kind or args.driver
+
+
+class IntentDriver:
+    """The classifier + stitcher as the loop's reference source (``next``) and hooks.
+
+    The loop calls ``speed_scaling(ctx)`` after reading the state and before asking for the
+    reference: that is where the sample is classified (returns nu = 1, the stitcher sets the speed).
+    """
+
+    def __init__(self, classifier: ImpulseClassifier, stitcher: Stitcher) -> None:
+        self.clf = classifier
+        self.st = stitcher
+        self.started = False
+        self.est: Any = None
+        self.cost_ns: list[int] = []
+        self.rows: dict[str, list[Any]] = {k: [] for k in (
+            "t", "pos", "vel", "force", "impulse", "speed", "est", "raw", "phase", "valid", "truth", "segment",
+            "progress", "tau")}
+
+    def observe(self, ctx: Any) -> float:
+        tangent = self.st.tangent()
+        t0 = time.perf_counter_ns()
+        est = self.clf.update(ctx.state, direction=tangent)
+        self.cost_ns.append(time.perf_counter_ns() - t0)
+        if est.phase != "standstill":
+            self.started = True
+        self.est = est
+        return 1.0
+
+    def next(self, dt: float, nu: float) -> Any:
+        from hrc_cli.control.loop import Reference
+
+        code = self.est.code if self.est is not None else CONSTANT
+        p = self.st.step(dt, code, go=self.started)
+        return Reference(np.array(p.pos), np.array(p.quat), np.array(p.vel), np.zeros(3), p.progress / self.st.end, p.done)
+
+    def after_step(self, ctx: Any) -> None:
+        e, s, gt = self.est, ctx.state, ctx.ground_truth or {}
+        r = self.rows
+        r["t"].append(float(s.t))
+        r["pos"].append(np.asarray(s.pos, float))
+        r["vel"].append(np.asarray(s.lin_vel, float))
+        r["force"].append(e.force)
+        r["impulse"].append(e.impulse)
+        r["speed"].append(e.speed)
+        r["est"].append(e.code)
+        r["raw"].append(e.raw)
+        r["phase"].append(PHASE_CODE[e.phase])
+        r["valid"].append(e.valid)
+        r["truth"].append(float(gt.get("intention", math.nan)))
+        r["segment"].append(float(gt.get("segment", math.nan)))
+        r["progress"].append(self.st.progress)
+        r["tau"].append(self.st.taus.get(e.code, math.nan))
+        rec = ctx.loop.recorder
+        if rec is not None:
+            rec.scalars(ESTIMATE_TOPIC, float(s.t), {
+                "intention": float(e.code), "raw": float(e.raw), "phase": float(PHASE_CODE[e.phase]),
+                "valid": float(e.valid), "force": e.force, "impulse": e.impulse, "speed": e.speed,
+                "progress": self.st.progress, "tau": self.st.taus.get(e.code, math.nan)})
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v) for k, v in self.rows.items()}
+
+
+def _approach(arm: Any, limits: Any, pos: np.ndarray, quat: np.ndarray) -> None:
+    """Move to the start pose (minimum jerk at 0.1 m/s) unless already there."""
+    from hrc_cli.control.loop import ControlLoop, TrajectoryReference, min_jerk_move
+
+    st = arm.state()
+    if np.linalg.norm(st.pos - pos) < 1e-4:
+        return
+    move = min_jerk_move(st.pos, st.quat, pos, quat, speed=0.1, dt=arm.period)
+    res = ControlLoop(arm, limits, mode="servo", record_ground_truth=False).run(TrajectoryReference(move), settle=0.3)
+    if res.stop_reason:
+        raise HrcError(f"approach to the start stopped: {res.stop_reason}")
+
+
+def score_run(data: dict[str, np.ndarray], reference: np.ndarray, settle_s: float, end: float) -> dict[str, Any]:
+    """Intention scores (where the truth is known) and the Eq. 13 Hausdorff distance (m)."""
+    from hrc_cli.report.metrics import hausdorff
+
+    t, est, truth, seg = data["t"], data["est"], data["truth"], data["segment"]
+    moving_idx = np.flatnonzero(data["progress"] > 0)
+    out: dict[str, Any] = {}
+    if moving_idx.size:
+        executed = data["pos"][moving_idx[0]:]
+        out["hausdorff_m"] = hausdorff(executed, reference)               # Eq. 13, executed -> generalised
+        out["hausdorff_symmetric_m"] = hausdorff(executed, reference, symmetric=True)
+        out["goal_error_m"] = float(np.linalg.norm(data["pos"][-1] - reference[-1]))
+    else:
+        out["hausdorff_m"] = out["hausdorff_symmetric_m"] = out["goal_error_m"] = float("nan")
+    if np.all(np.isfinite(truth)) and truth.size:
+        # the operator's motion segments, while the arm has not yet arrived at the goal
+        in_motion = np.isfinite(seg) & (seg >= 0) & (data["progress"] < end - 1e-9)
+        first_motion = int(np.argmax(in_motion)) if in_motion.any() else t.size
+        standstill = np.zeros(t.size, bool)
+        standstill[:first_motion] = True
+        sc = score(t, truth.astype(int), est, in_motion, standstill=standstill, settle_s=settle_s)
+        out.update(sc)
+    return out
+
+
+def run(args: SessionArgs) -> dict[str, Any]:
+    """Run ``args.runs`` runs; write per-run MCAP and figures and ``summary.json``."""
+    from hrc_cli.control.loop import ControlLoop
+    from hrc_cli.control.safety import SafetyLimits
+    from hrc_cli.drivers import open_arm
+    from hrc_cli.io.recording import RecordingWriter
+    from hrc_cli.report.impulse import run_figures
+
+    profile, ui = args.profile, args.ui
+    params = ImpulseParams.from_profile(profile)
+    cfg = IntentConfig.from_profile(profile)
+    dmp, skill_source = load_dmp(args)
+    start, goal, scenario = endpoints(args, cfg, dmp)
+    limits = SafetyLimits.from_profile(profile)
+    out = Path(args.out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create run directory {out}: {exc.strerror}") from None
+    options: dict[str, Any] = {"seed": args.seed, "realtime": args.realtime}
+    if args.driver == "sim":
+        options["task"] = args.task
+    else:
+        options.update(host=args.host, ft=args.ft)
+    arm = open_arm(args.driver, profile, **options)
+    runs: list[dict[str, Any]] = []
+    with arm:
+        period = float(arm.period)
+        trajs = speed_trajectories(dmp, start_pos=start, goal_pos=goal, taus=cfg.taus, tau0=cfg.duration, dt=period)
+        stitcher = Stitcher(trajs, blend_s=cfg.blend_s)
+        reference = stitcher.arrays[CONSTANT]["pos"]
+        start_quat = np.array(stitcher.point(CONSTANT, 0.0).quat)
+        max_time = cfg.duration * max(cfg.taus.values()) + 6.0
+        with ui.progress("impulse runs", total=args.runs) as advance:
+            for i in range(args.runs):
+                arm.begin_episode(i)  # (the sim may go home here; the operator grips at the start)
+                _approach(arm, limits, start, start_quat)
+                clf = ImpulseClassifier(params)
+                stitcher.reset()
+                drv = IntentDriver(clf, stitcher)
+                path = out / f"run-{i:02d}.mcap"
+                meta = {"mode": "impulse", "profile": str(profile.path), "driver": args.driver, "seed": str(args.seed),
+                        "run": str(i), "scenario": scenario, "skill": skill_source}
+                with RecordingWriter(path, metadata=meta) as rec:
+                    loop = ControlLoop(arm, limits, mode="servo", recorder=rec, speed_scaling=drv.observe,
+                                       after_step=[drv.after_step])
+                    res = loop.run(drv, settle=0.5, duration=max_time)
+                data = drv.arrays()
+                sc = score_run(data, reference, cfg.settle_s, stitcher.end)
+                cost = np.asarray(drv.cost_ns, float) / 1e3
+                entry = {
+                    "run": i, "recording": path.name, "samples": res.samples, "duration_s": res.duration,
+                    "finished": res.finished, "stop_reason": res.stop_reason, "interrupted": res.interrupted,
+                    **{k: v for k, v in sc.items() if k != "per_segment"},
+                    "classifier_us_p50": float(np.median(cost)) if cost.size else float("nan"),
+                    "classifier_us_p99": float(np.percentile(cost, 99)) if cost.size else float("nan"),
+                    "loop_step_us": res.step_stats(), "tracking": res.tracking(),
+                    "rejected": clf.counters(), "per_segment": sc.get("per_segment", []),
+                }
+                entry["figures"] = [p.name for p in run_figures(data, reference, out, f"run-{i:02d}", cfg.taus)]
+                np.savez_compressed(out / f"run-{i:02d}-intent.npz", **data, reference=reference)
+                runs.append(entry)
+                advance(1)
+                if res.interrupted or res.stop_reason:
+                    ui.warn(f"run {i}: {'interrupted' if res.interrupted else res.stop_reason}")
+                    break
+    summary = summarize(runs)
+    summary.update(mode="impulse", driver=args.driver, profile=str(profile.path), seed=args.seed, scenario=scenario,
+                   skill=skill_source, start=start.tolist(), goal=goal.tolist(), taus={str(k): v for k, v in cfg.taus.items()},
+                   duration_tau1_s=cfg.duration, out_dir=str(out), runs=runs)
+    from hrc_cli.ui import to_json
+
+    (out / "summary.json").write_text(to_json(summary))
+    print_summary(ui, summary)
+    return summary
+
+
+def _mean(runs: list[dict[str, Any]], key: str) -> float:
+    vals = [float(r[key]) for r in runs if key in r and r[key] is not None and math.isfinite(float(r[key]))]
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def summarize(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Averages over the runs (the paper averages its five runs)."""
+    seg_total = sum(int(r.get("segments", 0)) for r in runs)
+    seg_ok = sum(int(r.get("segments_recognised", 0)) for r in runs)
+    return {
+        "n_runs": len(runs),
+        "segment_accuracy": seg_ok / seg_total if seg_total else float("nan"),
+        "segments": seg_total,
+        "segments_recognised": seg_ok,
+        "sample_accuracy": _mean(runs, "sample_accuracy"),
+        "detection_delay_mean_s": _mean(runs, "detection_delay_mean_s"),
+        "standstill_false_accel": sum(int(r.get("standstill_false_accel", 0)) for r in runs),
+        "hausdorff_mean_m": _mean(runs, "hausdorff_m"),
+        "hausdorff_max_m": max((float(r["hausdorff_m"]) for r in runs if math.isfinite(float(r["hausdorff_m"]))), default=float("nan")),
+        "classifier_us_p50": _mean(runs, "classifier_us_p50"),
+        "rejected_samples": sum(int(r["rejected"]["rejected"]) for r in runs),
+        "all_finished": all(bool(r["finished"]) for r in runs),
+    }
+
+
+def print_summary(ui: Any, s: dict[str, Any]) -> None:
+    rows = [[r["run"], r.get("segments", "-"), r.get("segments_recognised", "-"), r.get("sample_accuracy", float("nan")) * 100,
+             r.get("detection_delay_mean_s", float("nan")) * 1e3, r.get("standstill_false_accel", "-"),
+             r["hausdorff_m"] * 1e3, r["classifier_us_p50"], r["rejected"]["rejected"], "yes" if r["finished"] else "no"]
+            for r in s["runs"]]
+    ui.table(f"impulse intention, {s['scenario']} ({s['driver']})",
+             ["run", "segments", "recognised", "sample acc. (%)", "delay (ms)", "false accel. still",
+              "Hausdorff Eq. 13 (mm)", "classifier (µs)", "rejected", "finished"], rows)
+    ui.info(f"{s['n_runs']} runs: segment accuracy {s['segment_accuracy'] * 100:.1f} %, "
+            f"mean Hausdorff {s['hausdorff_mean_m'] * 1e3:.3f} mm, mean delay {s['detection_delay_mean_s'] * 1e3:.0f} ms "
+            f"→ {s['out_dir']}/summary.json")
+
+
+def load_summary(path: Path) -> dict[str, Any]:
+    try:
+        return json.loads((path / "summary.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}/summary.json: cannot read: {exc}") from None
