@@ -45,7 +45,7 @@ class SafetyLimits:
 
 
 def _finite(values: list[float]) -> bool:
-    return all(math.isfinite(v) for v in values)
+    return math.isfinite(sum(values))  # NaN and +-inf propagate through a sum (no overflow at these scales)
 
 
 class Watchdog:
@@ -132,42 +132,44 @@ class CommandLimiter:
             self.reset(pos, quat)
             return np.asarray(pos, dtype=float), np.asarray(quat, dtype=float)
         dt, lim = self.period, self.limits
-        p0 = self._p
-        want = [float(v) for v in pos]
-        vt = [(want[k] - self._want[k]) / dt for k in range(3)]
-        e = [self._want[k] - p0[k] for k in range(3)]  # error left after feeding forward v*
-        en = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        px, py, pz = self._p
+        wx, wy, wz = pos.tolist() if isinstance(pos, np.ndarray) else (float(v) for v in pos)
+        ox, oy, oz = self._want
+        vx, vy, vz = (wx - ox) / dt, (wy - oy) / dt, (wz - oz) / dt  # the wanted command's velocity
+        ex, ey, ez = ox - px, oy - py, oz - pz  # error left after feeding it forward
+        en = math.sqrt(ex * ex + ey * ey + ez * ez)
         clamped = False
         if en > 1e-12:
-            cap = min(en / dt, math.sqrt(2.0 * lim.max_tcp_accel * en))
-            v = [vt[k] + e[k] / en * cap for k in range(3)]
-        else:
-            v = vt
-        sp = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            cap = min(en / dt, math.sqrt(2.0 * lim.max_tcp_accel * en)) / en
+            vx, vy, vz = vx + ex * cap, vy + ey * cap, vz + ez * cap
+        sp = math.sqrt(vx * vx + vy * vy + vz * vz)
         if sp > lim.max_tcp_speed:
             f = lim.max_tcp_speed / sp
-            v = [x * f for x in v]
+            vx, vy, vz = vx * f, vy * f, vz * f
             clamped = True
-        dv = [v[k] - self._v[k] for k in range(3)]
-        a = math.sqrt(dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]) / dt
+        ux, uy, uz = self._v
+        dx, dy, dz = vx - ux, vy - uy, vz - uz
+        a = math.sqrt(dx * dx + dy * dy + dz * dz) / dt
         if a > lim.max_tcp_accel * (1.0 + 1e-9):
             f = lim.max_tcp_accel / a
-            v = [self._v[k] + dv[k] * f for k in range(3)]
+            vx, vy, vz = ux + dx * f, uy + dy * f, uz + dz * f
             clamped = True
-        p = [p0[k] + v[k] * dt for k in range(3)]
-        q = self._limit_rotation([float(x) for x in quat])
+        p = [px + vx * dt, py + vy * dt, pz + vz * dt]
+        qin = quat.tolist() if isinstance(quat, np.ndarray) else [float(x) for x in quat]
+        q = self._limit_rotation(qin)
         if q is None:
-            q = [float(x) for x in quat]
+            q = qin
         else:
             clamped = True
-        self._p, self._v, self._q, self._want = p, v, q, want
-        self.clamped += int(clamped)
+        self._p, self._v, self._q, self._want = p, [vx, vy, vz], q, [wx, wy, wz]
+        if clamped:
+            self.clamped += 1
         return np.array(p), np.array(q)
 
     def _limit_rotation(self, q: list[float]) -> list[float] | None:
         q0 = self._q
         assert q0 is not None
-        dot = sum(a * b for a, b in zip(q0, q, strict=True))
+        dot = q0[0] * q[0] + q0[1] * q[1] + q0[2] * q[2] + q0[3] * q[3]
         if dot < 0.0:
             q, dot = [-x for x in q], -dot
         angle = 2.0 * math.acos(min(1.0, dot))

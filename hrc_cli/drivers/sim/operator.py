@@ -386,7 +386,7 @@ class FollowingOperator:
         self._tremor = _Tremor(self.p.tremor_amp, self.p.tremor_band, episode_rng(self.seed, episode + 1_000_003))
         self._h: list[float] | None = None
         self._hv = [0.0, 0.0, 0.0]
-        self._q: list[float] = [0.0, 0.0, 0.0, 1.0]
+        self._quat_in: np.ndarray | None = None
         self._t_last: float | None = None
         self._force = (0.0, 0.0, 0.0)
 
@@ -394,31 +394,34 @@ class FollowingOperator:
         self, t: float, pos: np.ndarray, quat: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         p = self.p
-        px, py, pz = (float(v) for v in pos)
-        self._q = [float(v) for v in quat]
-        if self._h is None or self._t_last is None:
-            self._h = [px, py, pz]
-            self._t_last = float(t)
-        dt = float(t) - self._t_last
+        px, py, pz = pos.tolist() if isinstance(pos, np.ndarray) else pos
+        self._quat_in = quat
+        t = float(t)
+        h = self._h
+        if h is None or self._t_last is None:
+            h = self._h = [px, py, pz]
+            self._t_last = t
+        dt = t - self._t_last
         if dt > 0.0:
             a = min(dt / p.follow_time, 1.0)
-            h = self._h
-            new = [h[0] + a * (px - h[0]), h[1] + a * (py - h[1]), h[2] + a * (pz - h[2])]
-            self._hv = [(new[k] - h[k]) / dt for k in range(3)]
-            self._h = new
-            self._t_last = float(t)
-        tp, tv = self._tremor.at(float(t))
-        v = [float(x) for x in lin_vel]
-        k, d, h = p.follow_stiffness, p.damping * 0.25, self._h
-        f = [k * (h[i] + tp[i] - (px, py, pz)[i]) + d * (self._hv[i] + tv[i] - v[i]) for i in range(3)]
-        self._force = _clamp_norm(f[0], f[1], f[2], p.follow_max_force)
+            nx, ny, nz = h[0] + a * (px - h[0]), h[1] + a * (py - h[1]), h[2] + a * (pz - h[2])
+            self._hv = [(nx - h[0]) / dt, (ny - h[1]) / dt, (nz - h[2]) / dt]
+            h = self._h = [nx, ny, nz]
+            self._t_last = t
+        tp, tv = self._tremor.at(t)
+        vx, vy, vz = lin_vel.tolist() if isinstance(lin_vel, np.ndarray) else lin_vel
+        k, d, hv = p.follow_stiffness, p.damping * 0.25, self._hv
+        fx = k * (h[0] + tp[0] - px) + d * (hv[0] + tv[0] - vx)
+        fy = k * (h[1] + tp[1] - py) + d * (hv[1] + tv[1] - vy)
+        fz = k * (h[2] + tp[2] - pz) + d * (hv[2] + tv[2] - vz)
+        self._force = _clamp_norm(fx, fy, fz, p.follow_max_force)
         return np.array(self._force), np.zeros(3)
 
     def ground_truth(self, t: float) -> dict[str, np.ndarray | float]:
         h = self._h or [0.0, 0.0, 0.0]
         return {
             "pos": np.array(h),
-            "quat": np.array(self._q),
+            "quat": np.array(self._quat_in if self._quat_in is not None else qt.IDENTITY, dtype=float),
             "lin_vel": np.array(self._hv),
             "ang_vel": np.zeros(3),
             "intention": float(STOP if math.sqrt(sum(v * v for v in self._hv)) < 1e-3 else 0),
