@@ -66,25 +66,6 @@ class IntentConfig:
         )
 
 
-def demo_from_profile(profile: Profile, dt: float = 0.002) -> Any:
-    """The curtain-wall teach demonstration (seed 000 Fig. 6) from the profile's ``[scenario]``
-    waypoints/orientations/duration, sampled like a recording (used when no ``--skill`` is given)."""
-    from hrc_cli.drivers.sim.plan import build_plan, default_segments
-    from hrc_cli.drivers.sim.scenarios import TOOL_DOWN, read_points, read_quats
-    from hrc_cli.motion.trajectory import Trajectory
-
-    sec = profile.section("scenario")
-    if not sec.has("waypoints"):
-        raise InputError(f"{profile.path}: no --skill given and [scenario] has no waypoints to build the demo from")
-    wp = read_points(sec, "waypoints")
-    quats = read_quats(sec, "orientations", wp.shape[0], TOOL_DOWN)
-    duration = sec.float("duration", 4.0, min=0.2, max=600.0)
-    plan = build_plan(wp, default_segments(duration, 0.0), quats=quats, name="demo")
-    t = np.arange(plan.s.size) * plan.dt
-    keep = slice(None, None, max(1, round(dt / plan.dt)))
-    return Trajectory(t[keep], plan.pos[keep], plan.quat[keep], {"source": f"{profile.path} [scenario] waypoints"})
-
-
 def load_dmp(args: SessionArgs) -> tuple[Any, str]:
     """The skill: ``--skill FILE`` or a DMP fitted to the profile's demonstration."""
     from hrc_cli.motion.dmp import CartesianDMP, DmpParams
@@ -93,6 +74,8 @@ def load_dmp(args: SessionArgs) -> tuple[Any, str]:
         from hrc_cli.io.skillfile import load_skill
 
         return load_skill(args.skill), str(args.skill)
+    from hrc_cli.drivers.sim.scenario_intent import demo_from_profile
+
     demo = demo_from_profile(args.profile)
     return CartesianDMP.fit(demo, DmpParams.from_profile(args.profile)), demo.meta["source"]
 

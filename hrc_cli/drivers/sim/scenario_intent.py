@@ -38,9 +38,11 @@ from typing import Any
 import numpy as np
 
 from hrc_cli.drivers.sim.operator import register_operator
-from hrc_cli.drivers.sim.plan import Plan, SpeedSegment, build_plan
-from hrc_cli.drivers.sim.scenarios import episode_rng, register_scenario
+from hrc_cli.drivers.sim.plan import Plan, SpeedSegment, build_plan, default_segments
+from hrc_cli.drivers.sim.scenarios import TOOL_DOWN, episode_rng, read_points, read_quats, register_scenario
+from hrc_cli.errors import InputError
 from hrc_cli.io.profiles import Profile
+from hrc_cli.motion.trajectory import Trajectory
 
 ACCELERATE, CONSTANT, DECELERATE = 1, 0, -1
 STANDSTILL_CODE = 0  # label while resting before / after the motion
@@ -285,6 +287,44 @@ def endpoints(kind: str) -> tuple[np.ndarray, np.ndarray]:
     return start, goal
 
 
+def demo_from_profile(profile: Profile, dt: float = 0.002) -> Trajectory:
+    """The curtain-wall teach demonstration (seed 000 Fig. 6) from the profile's ``[scenario]``
+    waypoints/orientations/duration, sampled like a recording (used when no ``--skill`` is given)."""
+    sec = profile.section("scenario")
+    if not sec.has("waypoints"):
+        raise InputError(f"{profile.path}: no --skill given and [scenario] has no waypoints to build the demo from")
+    wp = read_points(sec, "waypoints")
+    quats = read_quats(sec, "orientations", wp.shape[0], TOOL_DOWN)
+    duration = sec.float("duration", 4.0, min=0.2, max=600.0)
+    plan = build_plan(wp, default_segments(duration, 0.0), quats=quats, name="demo")
+    t = np.arange(plan.s.size) * plan.dt
+    keep = slice(None, None, max(1, round(dt / plan.dt)))
+    return Trajectory(t[keep], plan.pos[keep], plan.quat[keep], {"source": f"{profile.path} [scenario] waypoints"})
+
+
+_PATHS: dict[tuple[str, tuple[float, ...]], tuple[float, float, float]] = {}
+
+
+def skill_start_direction(profile: Profile, start: np.ndarray, goal: np.ndarray) -> tuple[float, float, float]:
+    """Where the generalised skill leaves the start (unit vector): the profile's demonstration fitted
+    as a DMP and rolled out to (start, goal). The person knows where the panel is to go and pushes
+    that way from the first moment. Falls back to the start-goal chord."""
+    key = (str(profile.path), (*np.round(start, 9).tolist(), *np.round(goal, 9).tolist()))
+    if key not in _PATHS:
+        chord = (goal - start) / max(float(np.linalg.norm(goal - start)), 1e-12)
+        try:
+            from hrc_cli.motion.dmp import CartesianDMP, DmpParams
+
+            dmp = CartesianDMP.fit(demo_from_profile(profile, dt=0.01), DmpParams.from_profile(profile))
+            pos = dmp.rollout(start_pos=start, goal_pos=goal, dt=dmp.tau / 2000.0).pos
+            far = np.flatnonzero(np.linalg.norm(pos - pos[0], axis=1) > 0.002)
+            d = pos[far[0]] - pos[0] if far.size else chord
+            _PATHS[key] = tuple((d / np.linalg.norm(d)).tolist())
+        except (InputError, ValueError, ImportError):
+            _PATHS[key] = tuple(chord.tolist())
+    return _PATHS[key]
+
+
 def _plan(kind: str, profile: Profile, episode: int, rng: np.random.Generator) -> Plan:
     """A sim Plan whose hand moves start → goal with the timeline's speed levels (1/tau per segment)."""
     timeline = timeline_for(kind, profile, rng)
@@ -412,10 +452,8 @@ class ImpulseOperator:
         self._f = self.tab["force"].tolist()
         self._c = self.tab["code"].tolist()
         self.noise = _ForceNoise(self.timeline.style, np.random.default_rng([self.seed, episode, 77]), self.timeline.duration + 5)
-        path = self.plan.path_pos
-        k = min(len(path) - 1, 20)
-        d = path[k] - path[0]
-        self.start_dir = tuple((d / max(np.linalg.norm(d), 1e-12)).tolist())
+        start, goal = endpoints(self.kind)
+        self.start_dir = skill_start_direction(self.profile, start, goal)
         self._t0: float | None = None
         self._rest_since: float | None = None
         self._t_last: float | None = None
