@@ -25,6 +25,7 @@ Section = Callable[..., dict[str, Any] | None]
 
 #: (name, callable or "module:function") of extra report sections, run in order after the base report
 extra_sections: list[tuple[str, Section | str]] = []
+extra_sections.append(("intention timeline", "hrc_cli.report.impulse:recording_section"))  # force-impulse classifier (issue 5)
 
 _MAX_PLOT_POINTS = 20_000
 
