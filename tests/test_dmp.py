@@ -304,3 +304,23 @@ def test_params_from_profile_and_errors(tmp_path) -> None:
         DmpParams.from_profile(load_profile(bad))
     with pytest.raises(ValueError):
         CartesianDMP.fit(Trajectory([0, 1, 1, 2], np.zeros((4, 3))), DmpParams())
+
+
+@pytest.mark.parametrize("shape", ["Angle", "CShape", "JShape_2", "Snake"])
+def test_lasa_shapes_reproduced(shape: str) -> None:
+    """First LASA demo (2D, mm), 50 basis functions: movement_primitives gets 0.09 / 0.70 / 0.86 / 0.71 mm."""
+    import scipy.io as sio
+
+    from tests.conftest import LASA_DIR
+
+    path = LASA_DIR / f"{shape}.mat"
+    if not path.exists():
+        pytest.skip(f"LASA data not found: {path}")
+    d = sio.loadmat(str(path), squeeze_me=True, struct_as_record=False)["demos"][0]
+    t = np.asarray(d.t, dtype=float)
+    pos = np.asarray(d.pos, dtype=float).T
+    dmp = CartesianDMP.fit(Trajectory(t, np.column_stack([pos, np.zeros(len(t))])), DmpParams.make(n_basis=50))
+    out = dmp.rollout(times=t - t[0])
+    rmse = float(np.sqrt(np.mean(np.sum((out.pos[:, :2] - pos) ** 2, axis=1))))
+    assert rmse < 0.1  # mm
+    assert np.linalg.norm(out.pos[-1, :2] - pos[-1]) < 1e-6

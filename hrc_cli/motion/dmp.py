@@ -74,7 +74,7 @@ class DmpParams:
     width_factor: float = 1.0
     min_displacement: float = 0.01
     min_rotation: float = 0.05
-    grid: int = 2048
+    grid: int = 1024
     ridge: float = 1e-9
 
     def __post_init__(self) -> None:
@@ -209,7 +209,7 @@ class _Linear:
         M[:2, :2] = A * du
         M[1, 2] = du
         M[2, 3] = 1.0
-        E = linalg.expm(M)
+        E = _expm_small(M)
         Phi, g1, g2 = E[:2, :2], E[:2, 2], E[:2, 3] * du  # x+ = Phi x + g1 f_j + g2 (f_{j+1}-f_j)/du
         b1 = g2 / du
         b0 = g1 - b1
@@ -228,6 +228,24 @@ class _Linear:
         xe = xe + q11[:, None] * x0e + q12[:, None] * x0z + b1[0] * F
         xz = xz + q21[:, None] * x0e + q22[:, None] * x0z + b1[1] * F
         return xe, xz
+
+
+def _expm_small(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential of a small matrix: scaling and squaring with an 18-term Taylor series.
+
+    (``scipy.linalg.expm`` costs ~10 ms for a 4x4 here; this is exact to machine precision.)
+    """
+    norm = float(np.abs(M).sum(axis=1).max())
+    sq = max(0, math.ceil(math.log2(norm))) + 1 if norm > 0.5 else 0
+    X = M / 2.0**sq
+    E = np.eye(M.shape[0])
+    term = np.eye(M.shape[0])
+    for k in range(1, 19):
+        term = term @ X / k
+        E = E + term
+    for _ in range(sq):
+        E = E @ E
+    return E
 
 
 def _hermite(u: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -726,7 +744,70 @@ class DmpStepper:
         self._H = H
 
     def _output(self, nu: float) -> DmpStep:
+        if self._u < 1.0:
+            return self._output_grid(nu)
         e, z, fs = self._state()
+        return self._pack(nu, e, z, fs)
+
+    def _output_grid(self, nu: float) -> DmpStep:
+        """:meth:`_output` for ``u < 1`` with everything inlined (the per-step hot path, ~40 % faster)."""
+        u = self._u
+        n = self._n
+        sg = u * n
+        i = int(sg)
+        t = sg - i
+        du = 1.0 / n
+        t2 = t * t
+        t3 = t2 * t
+        h00 = 2.0 * t3 - 3.0 * t2 + 1.0
+        h10 = (t3 - 2.0 * t2 + t) * du
+        h01 = 1.0 - h00
+        h11 = (t3 - t2) * du
+        t1 = 1.0 - t
+        F = self._flat
+        a = i * 21
+        b = a + 21
+        # unscaled P_e, P_z (6 columns) and f (3) at u
+        A = F[a : a + 21]
+        B = F[b : b + 21]
+        pe0 = h00 * A[0] + h10 * A[6] + h01 * B[0] + h11 * B[6]
+        pe1 = h00 * A[1] + h10 * A[7] + h01 * B[1] + h11 * B[7]
+        pe2 = h00 * A[2] + h10 * A[8] + h01 * B[2] + h11 * B[8]
+        pe3 = h00 * A[3] + h10 * A[9] + h01 * B[3] + h11 * B[9]
+        pe4 = h00 * A[4] + h10 * A[10] + h01 * B[4] + h11 * B[10]
+        pe5 = h00 * A[5] + h10 * A[11] + h01 * B[5] + h11 * B[11]
+        pz0 = h00 * A[6] + h10 * A[12] + h01 * B[6] + h11 * B[12]
+        pz1 = h00 * A[7] + h10 * A[13] + h01 * B[7] + h11 * B[13]
+        pz2 = h00 * A[8] + h10 * A[14] + h01 * B[8] + h11 * B[14]
+        pz3 = h00 * A[9] + h10 * A[15] + h01 * B[9] + h11 * B[15]
+        pz4 = h00 * A[10] + h10 * A[16] + h01 * B[10] + h11 * B[16]
+        pz5 = h00 * A[11] + h10 * A[17] + h01 * B[11] + h11 * B[17]
+        f0 = t1 * A[18] + t * B[18]
+        f1 = t1 * A[19] + t * B[19]
+        f2 = t1 * A[20] + t * B[20]
+        H = self._H
+        s0, s1, s2, s3, s4, s5, s6, s7, s8 = self._Sp
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._Sr
+        e = (
+            H[0] + s0 * pe0 + s1 * pe1 + s2 * pe2,
+            H[1] + s3 * pe0 + s4 * pe1 + s5 * pe2,
+            H[2] + s6 * pe0 + s7 * pe1 + s8 * pe2,
+            H[3] + r0 * pe3 + r1 * pe4 + r2 * pe5,
+            H[4] + r3 * pe3 + r4 * pe4 + r5 * pe5,
+            H[5] + r6 * pe3 + r7 * pe4 + r8 * pe5,
+        )
+        z = (
+            H[6] + s0 * pz0 + s1 * pz1 + s2 * pz2,
+            H[7] + s3 * pz0 + s4 * pz1 + s5 * pz2,
+            H[8] + s6 * pz0 + s7 * pz1 + s8 * pz2,
+            H[9] + r0 * pz3 + r1 * pz4 + r2 * pz5,
+            H[10] + r3 * pz3 + r4 * pz4 + r5 * pz5,
+            H[11] + r6 * pz3 + r7 * pz4 + r8 * pz5,
+        )
+        fs = (s0 * f0 + s1 * f1 + s2 * f2, s3 * f0 + s4 * f1 + s5 * f2, s6 * f0 + s7 * f1 + s8 * f2)
+        return self._pack(nu, e, z, fs)
+
+    def _pack(self, nu: float, e: Any, z: Any, fs: Any) -> DmpStep:
         rate = nu / self._tau
         g = self._g
         pos = (g[0] + e[0], g[1] + e[1], g[2] + e[2])
