@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -330,11 +331,14 @@ def test_file_is_readable_while_still_being_written(tmp_path):
         path = tmp_path / f"open{period}.mcap"
         n = 600  # 1.2 s at 2 ms
         _, w = _write(path, n, close=False, flush_period_s=period)
+        w._mcap.wait()  # the worker thread has written every chunk closed so far
         rec = read_recording(path)
         assert rec.recovered and "not closed cleanly" in rec.warnings[0]
         last = (n - 1) * DT
         got = rec.streams["/tcp/pose"].t[-1]
         assert last - period - DT - 1e-9 <= got <= last - DT + 1e-9
+        w.flush()  # the chunk in progress too, file still open
+        assert read_recording(path).streams["/tcp/pose"].t[-1] == pytest.approx(last, abs=1e-9)
         w.close()
         assert not read_recording(path).recovered
 
@@ -439,3 +443,17 @@ def test_hrc_teach_recording_decodes_with_standard_ros2_decoders(tmp_path, hrc):
     assert np.array_equal(pos, ours.streams["/tcp/pose"].pos)
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in decoded["/tcp/pose"]]
     assert np.allclose(stamps, ours.streams["/tcp/pose"].t, rtol=0, atol=1e-9)
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+@pytest.mark.parametrize("background", [True, False])
+def test_disk_full_is_a_clear_error(background):
+    from hrc_cli.errors import HrcError
+
+    # raised by a chunk write (or, on the worker thread, by the next call or close())
+    with (
+        pytest.raises(HrcError, match="writing the recording failed"),
+        RecordingWriter("/dev/full", background=background) as w,
+    ):
+        for i in range(2000):
+            w.pose("/tcp/pose", i * DT, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))

@@ -106,6 +106,8 @@ def test_sigkill_mid_stream_loses_at_most_0_1_s(tmp_path, background):
     )
     assert loss <= MAX_LOSS_S
     assert loss >= 0
+    # the documented bound: one flush period (0.05 s) in the loop, 1.5 with the worker thread, + samples
+    assert loss <= (1.5 if background else 1.0) * 0.05 + 2 * DT + 1e-9
 
 
 def _chunk_table(path: Path) -> list[tuple[int, int]]:

@@ -18,6 +18,7 @@ whose CRC or compression is broken is skipped with a warning. It never needs the
 from __future__ import annotations
 
 import atexit
+import contextlib
 import queue
 import struct
 import threading
@@ -71,9 +72,11 @@ class _Worker:
     def __init__(self) -> None:
         self._q: queue.Queue[tuple[Callable[..., None], tuple] | None] = queue.Queue(maxsize=16)
         self.error: BaseException | None = None
+        self.submitted = 0  # items handed over (caller's thread) ...
+        self.done = 0  # ... and finished (worker thread); equal when idle
         self._thread = threading.Thread(target=self._run, name="hrc-recording-writer", daemon=True)
         self._thread.start()
-        atexit.register(self.close)  # a writer never closed still gets its queued chunks on disk
+        atexit.register(self._at_exit)  # a writer never closed still gets its queued chunks on disk
 
     def _run(self) -> None:
         while True:
@@ -86,19 +89,33 @@ class _Worker:
                     fn(*args)
                 except BaseException as exc:
                     self.error = exc
+            self.done += 1
+            self._q.task_done()
 
     def submit(self, fn: Callable[..., None], args: tuple) -> None:
         if self.error is not None:
             raise _io_error(self.error)
+        self.submitted += 1
         self._q.put((fn, args))  # blocks (back-pressure) only if the disk falls 16 chunks behind
 
+    def wait(self) -> None:
+        if self._thread.is_alive():
+            self._q.join()
+        if self.error is not None:
+            raise _io_error(self.error)
+
     def close(self) -> None:
+        """Write what is queued, stop the thread, and raise the first write error, if any."""
         if self._thread.is_alive():
             self._q.put(None)
             self._thread.join()
-        atexit.unregister(self.close)
+        atexit.unregister(self._at_exit)
         if self.error is not None:
             raise _io_error(self.error)
+
+    def _at_exit(self) -> None:
+        with contextlib.suppress(HrcError):
+            self.close()
 
 
 def _io_error(exc: BaseException) -> HrcError:
@@ -191,16 +208,22 @@ class ChunkedWriter:
 
     def finish(self) -> None:
         """Last chunk, DataEnd, summary section, Footer and closing magic; waits for the worker."""
-        self.flush_chunk()
-        counts = {s.id: s.count for s in self._states}
-        self._do(self._file_finish, counts)
-        if self._worker is not None:
-            self._worker.close()
+        try:
+            self.flush_chunk()
+            counts = {s.id: s.count for s in self._states}
+            self._do(self._file_finish, counts)
+        finally:
+            if self._worker is not None:
+                self._worker.close()
 
-    def abandon(self) -> None:
-        """Write what is queued and stop the worker without finishing the file (tests, crash paths)."""
+    def busy(self) -> bool:
+        """True while the worker thread still has something handed over to write."""
+        return self._worker is not None and self._worker.done < self._worker.submitted
+
+    def wait(self) -> None:
+        """Block until everything handed over so far is written and flushed (a no-op when synchronous)."""
         if self._worker is not None:
-            self._worker.close()
+            self._worker.wait()
 
     # -- file side ---------------------------------------------------------------------------------------
     def _write(self, data: bytes | bytearray) -> None:

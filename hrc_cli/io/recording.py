@@ -12,7 +12,9 @@ Float64 values round-trip exactly.
 Crash safety: the writer closes a zstd chunk, writes it with its message indexes and flushes it to the
 OS whenever the recorded time has advanced ``flush_period_s`` (default 0.05 s) past the chunk's first
 message, so a writer killed at any instant (SIGKILL, power to the process, not to the machine) loses
-at most ``flush_period_s`` of recorded time plus one sample. The reader keeps every complete chunk of
+at most ``flush_period_s`` of recorded time plus one sample; 1.5 ``flush_period_s`` with the default
+``background=True``, where a worker thread compresses and writes the chunks (same bytes) and the writer
+waits for it when the recorded time outruns it. The reader keeps every complete chunk of
 an unfinished file and says in ``Recording.warnings`` how much it recovered.
 
 Determinism: the writer adds nothing time- or host-dependent (no wall clock; the MCAP header names
@@ -32,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from hrc_cli import __version__
-from hrc_cli.errors import InputError
+from hrc_cli.errors import HrcError, InputError
 from hrc_cli.io import cdr
 from hrc_cli.io.mcapfile import MESSAGE_OVERHEAD, ChunkedWriter, NotMcap, gather, scan
 from hrc_cli.motion.trajectory import Trajectory
@@ -97,6 +99,7 @@ class RecordingWriter:
         if metadata:
             self._mcap.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
         self._flush_ns = round(flush_period_s * _NS)
+        self._half_ns = self._flush_ns // 2
         self._frame = frame_id
         self._topics: dict[str, _Topic] = {}
         self._schema_ids: dict[str, int] = {}
@@ -159,20 +162,28 @@ class RecordingWriter:
         self._put(topic, "scalars", t, vals)
 
     def flush(self) -> None:
-        """Write the chunk in progress now (the writer also does this every ``flush_period_s``)."""
+        """Write the chunk in progress now and wait until it is with the OS (the writer also closes a
+        chunk every ``flush_period_s`` of recorded time, without waiting)."""
         if not self._closed:
             self._mcap.flush_chunk()
             self._chunk_t0 = None
+            self._mcap.wait()
 
     def close(self) -> None:
         """Finish the file (summary, indexes, footer) so indexed readers open it; idempotent."""
         if self._closed:
             return
         self._closed = True
+        err: OSError | None = None
         try:
             self._mcap.finish()
         finally:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError as exc:  # the last buffered bytes could not be written
+                err = exc
+        if err is not None:
+            raise HrcError(f"writing the recording failed: {err}")
 
     @property
     def closed(self) -> bool:
@@ -194,9 +205,14 @@ class RecordingWriter:
         t0 = self._chunk_t0
         if t0 is None:
             self._chunk_t0 = ns
-        elif ns - t0 >= self._flush_ns or len(self._mcap.buf) > _MAX_CHUNK_BYTES:
-            self._mcap.flush_chunk()
-            self._chunk_t0 = ns
+        elif ns - t0 >= self._half_ns:
+            if ns - t0 >= self._flush_ns or len(self._mcap.buf) > _MAX_CHUNK_BYTES:
+                self._mcap.flush_chunk()
+                self._chunk_t0 = ns
+            elif self._mcap.busy():
+                # the worker still writes the previous chunk half a period later (a simulation running
+                # much faster than real time): wait for it, so at most 1.5 periods are ever unwritten
+                self._mcap.wait()
         buf = self._mcap.buf
         tp.index.append(ns)
         tp.index.append(len(buf))
