@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# Regenerate the shipped demonstrations with `hrc teach --driver sim` (deterministic: the same profile
+# and seed give bit-identical files). Usage: scripts/regenerate_recordings.sh [path/to/hrc]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+HRC="${1:-.venv/bin/hrc}"
+"$HRC" teach --driver sim --profile default --seed 0 -o recordings/curtain-wall-teach.mcap
+"$HRC" teach --driver sim --profile rod-groove --seed 0 -o recordings/rod-teach.mcap
