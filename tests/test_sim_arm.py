@@ -367,3 +367,30 @@ def test_impedance_push_deflects_by_force_over_stiffness(profile):
     assert arm.state().pos[2] - s0.pos[2] == pytest.approx(-0.040, rel=0.05)
     with pytest.raises(InputError):
         arm.impedance(s0.pos, s0.quat, stiffness=np.full(6, -1.0))
+
+
+@pytest.mark.parametrize("rate", [125.0, 1000.0])
+def test_servo_tracks_at_other_control_rates(profile, tmp_path: Path, rate):
+    p = tmp_path / "rate.toml"
+    p.write_text(f'extends = "{profile.path}"\n[robot]\ncontrol_rate_hz = {rate}\n')
+    arm = SimArm.from_profile(load_profile(p), operator=NullOperator())
+    arm.start()
+    s0 = arm.state()
+    d = np.array([0.0, 0.4, 0.15])
+    errors = []
+    for k in range(round(1.7 / arm.period)):
+        ref = _min_jerk(s0.pos, d, k * arm.period, 1.5)
+        errors.append(np.linalg.norm(ref - arm.state().pos))
+        arm.servo_pose(ref, s0.quat)
+        arm.wait_period()
+    assert math.sqrt(float(np.mean(np.square(errors)))) < 0.002
+    assert arm.healthy() is None
+
+
+def test_servo_is_stiff_against_a_push(profile):
+    arm = _arm(profile, ConstantWrench(force=(0.0, 0.0, -20.0), t_on=0.1))
+    p0 = arm.state().pos
+    _run(arm, 1.0)
+    # 20 N on the handle, 0.46 m from the flange: a position-controlled arm gives way < 1 mm
+    assert np.linalg.norm(arm.state().pos - p0) < 0.001
+    assert arm.state().wrench[2] == pytest.approx(-20.0, abs=0.3)

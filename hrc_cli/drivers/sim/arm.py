@@ -103,7 +103,7 @@ class FtParams:
 class ControlParams:
     """``[sim]`` controller keys (rad/s, N·s/m, N·m·s/rad, m/s², rad/s², rad/s)."""
 
-    servo_omega: float = 100.0
+    servo_omega: float = 200.0
     servo_zeta: float = 1.0
     ik_damping: float = 0.01
     teach_damping_lin: float = 30.0
@@ -213,6 +213,11 @@ class SimArm(Arm):
         self._hmat = np.zeros(9)
         self._pinv = np.zeros((self.model.nv, 6))
         self._pinv_age = 0
+        self._dt = float(self.model.opt.timestep)
+        self._ctrl_base = np.zeros(self._nu)
+        self._ctrl_rate = np.zeros(self._nu)
+        self._ramp = False
+        self._pinv_every = max(1, int(_PINV_AGE / self._period + 1e-9))
         self._qbuf1 = np.zeros(4)
         self._qbuf2 = np.zeros(4)
         self._rbuf = np.zeros(3)
@@ -441,10 +446,14 @@ class SimArm(Arm):
         xfrc = self._xfrc_h
         vel6, quat4 = self._hvel6, self._hquat4
         hpos, hmat = self._hpos, self._hmat
+        dt = self._dt
         for k in range(self.n_sub):
             if k:
                 mujoco.mj_step1(m, d)
+                if self._ramp:
+                    np.add(self._ctrl_base, self._ctrl_rate * (k * dt), out=d.ctrl)
             else:
+                self._ramp = False
                 self._control()
             if op is not None:
                 mujoco.mju_mat2Quat(quat4, hmat)
@@ -647,13 +656,13 @@ class SimArm(Arm):
             self._cmd_pos = self._cmd_pos + lin * per
             self._cmd_quat = _integrate_wxyz(self._cmd_quat, ang, per)
         # The DLS pseudo-inverse J^T (J J^T + l^2 I)^-1 changes little in a few ms: refresh it
-        # every ``_PINV_EVERY`` periods (it only maps small errors and the feed-forward).
+        # every ``_PINV_AGE`` seconds of simulated time (it only maps small errors and the feed-forward).
         if self._pinv_age <= 0:
             mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.tcp_site)
             a = jac @ jac.T
             a.flat[::7] += self.ctl.ik_damping**2
             self._pinv = jac.T @ np.linalg.inv(a)
-            self._pinv_age = _PINV_EVERY
+            self._pinv_age = self._pinv_every
         self._pinv_age -= 1
         ex, ey, ez, rx, ry, rz = self._pose_error()
         lx, ly, lz = lin.tolist()
@@ -665,13 +674,21 @@ class SimArm(Arm):
         lim, ffg = self._limits, self._ff_gain_t
         # The velocity feed-forward rides in the target so the torque limit clips the total:
         # kp (q* + kv/kp qd* - q) - kv qd = kp (q* - q) + kv (qd* - qd).
+        # Within the period the target moves on at qd* (substeps 1..n-1 add qd* k dt), so the
+        # joints follow the ramp between commands at any control rate, not a staircase.
         out = []
+        rate = []
         for j in range(self._nu):
             lo, hi = lim[j]
             t = q[j] + sol[j][0]
             t = lo if t < lo else hi if t > hi else t
-            out.append(t + ffg[j] * sol[j][1])
+            v = sol[j][1]
+            out.append(t + ffg[j] * v)
+            rate.append(v)
         d.ctrl[:] = out
+        self._ctrl_base[:] = out
+        self._ctrl_rate[:] = rate
+        self._ramp = any(rate)
 
     def _pose_error(self) -> tuple[float, float, float, float, float, float]:
         """``[p* - p; rotvec(q* conj(q))]`` of the TCP (world frame, m and rad), scalar arithmetic."""
@@ -814,7 +831,7 @@ class SimArm(Arm):
 
 _ZERO3 = np.zeros(3)
 _SITE = int(mujoco.mjtObj.mjOBJ_SITE)
-_PINV_EVERY = 8
+_PINV_AGE = 0.008  # s
 _SAT = tuple(0.999 * t for t in TORQUE_LIMIT)
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
