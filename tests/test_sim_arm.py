@@ -394,3 +394,32 @@ def test_servo_is_stiff_against_a_push(profile):
     # 20 N on the handle, 0.46 m from the flange: a position-controlled arm gives way < 1 mm
     assert np.linalg.norm(arm.state().pos - p0) < 0.001
     assert arm.state().wrench[2] == pytest.approx(-20.0, abs=0.3)
+
+
+def test_wrench_sensor_view_and_rezero(profile):
+    push = ConstantWrench(force=(0.0, 5.0, 0.0), t_on=0.05)
+    arm = _arm(profile, push)
+    sensor = arm.wrench_sensor()
+    with sensor:
+        first = sensor.latest()
+        assert first is not None and first.wrench.shape == (6,)
+        _run(arm, 0.3)
+        sample = sensor.latest()
+        assert sample.t == pytest.approx(0.3) and sample.seq > first.seq
+        assert sample.wrench[1] == pytest.approx(5.0, abs=0.3)
+        assert sensor.health.connected and sensor.health.error is None
+        sensor.zero(0.1)  # a user zeroing while pushing: the push disappears from the reading
+        arm.wait_period()
+        assert abs(sensor.latest().wrench[1]) < 0.3
+    assert not sensor.health.connected
+
+
+def test_realtime_paces_to_the_wall_clock(profile):
+    import time
+
+    arm = SimArm.from_profile(profile, operator=NullOperator(), realtime=True)
+    arm.start()
+    t0 = time.perf_counter()
+    _run(arm, 0.1)
+    assert time.perf_counter() - t0 >= 0.099  # never faster than real time
+    assert arm.state().t == pytest.approx(0.1)

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-from hrc_cli.drivers.sim.arm import ControlParams, FtParams, NullOperator, OperatorModel, SimArm
+from hrc_cli.drivers.sim.arm import (
+    ControlParams,
+    FtParams,
+    NullOperator,
+    OperatorModel,
+    SimArm,
+    SimWrenchSensor,
+)
 from hrc_cli.drivers.sim.model import TASKS, SimModel, TaskSpec, load_model, task_from_profile
 
 __all__ = [
@@ -13,6 +20,7 @@ __all__ = [
     "OperatorModel",
     "SimArm",
     "SimModel",
+    "SimWrenchSensor",
     "TaskSpec",
     "load_model",
     "task_from_profile",

@@ -39,7 +39,7 @@ from typing import Any, Protocol
 import mujoco
 import numpy as np
 
-from hrc_cli.drivers.base import Arm, ArmState
+from hrc_cli.drivers.base import Arm, ArmState, SensorHealth, WrenchSample, WrenchSensor
 from hrc_cli.drivers.sim.model import JOINT_NAMES, TORQUE_LIMIT, SimModel, load_model
 from hrc_cli.errors import DeviceError, InputError
 from hrc_cli.io.profiles import Profile, Section
@@ -817,6 +817,10 @@ class SimArm(Arm):
         while time.perf_counter() < target:
             pass
 
+    def wrench_sensor(self) -> SimWrenchSensor:
+        """The handle's F/T sensor seen as a :class:`WrenchSensor` (what a real driver would hand out)."""
+        return SimWrenchSensor(self)
+
     def info(self) -> dict[str, Any]:
         """Model facts for reports: task, TCP site, timestep, substeps, gains."""
         return {
@@ -827,6 +831,44 @@ class SimArm(Arm):
             "kp": self._kp.tolist(),
             "kv": self._kv.tolist(),
         }
+
+
+class SimWrenchSensor(WrenchSensor):
+    """The simulated F/T sensor as a :class:`WrenchSensor`: one sample per control period.
+
+    It reads the arm's measured wrench (bias removed, base frame, at the grip); ``zero`` re-zeroes
+    the simulated sensor like a user would (whatever the person applies right now is zeroed out).
+    """
+
+    def __init__(self, arm: SimArm) -> None:
+        self.arm = arm
+        self._health = SensorHealth()
+
+    def start(self) -> None:
+        if not self.arm.started:
+            self.arm.start()
+        self._health.connected = True
+
+    def latest(self) -> WrenchSample | None:
+        if not self.arm.started:
+            return None
+        s = self.arm.state()
+        h = self._health
+        h.samples = self.arm._step + 1
+        h.last_t = s.t
+        return WrenchSample(t=s.t, wrench=s.wrench, seq=self.arm._step)
+
+    def zero(self, duration_s: float = 0.2) -> np.ndarray:
+        n = max(1, round(duration_s / self.arm.period))
+        return self.arm.zero_ft(n)
+
+    @property
+    def health(self) -> SensorHealth:
+        self._health.error = self.arm.healthy()
+        return self._health
+
+    def close(self) -> None:
+        self._health.connected = False
 
 
 _ZERO3 = np.zeros(3)
