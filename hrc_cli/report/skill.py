@@ -45,7 +45,7 @@ def report(path: Path, *, ui: Ui, out_dir: Path | None, options: Mapping[str, An
         ],
     )
     reproduction = dmp.rollout()
-    demo = _demo(info.get("source"), ui)
+    demo = _demo(info.get("source"), ui, path.parent)
     reference = demo if demo is not None else reproduction
     ref_label = "demonstration" if demo is not None else "skill reproduction"
     written = []
@@ -93,11 +93,14 @@ def _label(row: Mapping[str, Any]) -> str:
     return f"{row['table']}.{row['serial']}" if row["table"] else str(row["serial"])
 
 
-def _demo(source: Any, ui: Ui) -> Trajectory | None:
-    """The demonstration the skill was fitted to, when that file is still there (else None)."""
+def _demo(source: Any, ui: Ui, skill_dir: Path | None = None) -> Trajectory | None:
+    """The demonstration the skill was fitted to, when that file is still there (as given, or relative
+    to the skill file's folder); else None."""
     if not source:
         return None
     p = Path(str(source))
+    if not p.exists() and not p.is_absolute() and skill_dir is not None and (skill_dir / p).exists():
+        p = skill_dir / p
     if not p.exists():
         ui.info(f"demonstration {p} not found: plotting the skill's reproduction instead")
         return None
