@@ -423,3 +423,30 @@ def test_realtime_paces_to_the_wall_clock(profile):
     _run(arm, 0.1)
     assert time.perf_counter() - t0 >= 0.099  # never faster than real time
     assert arm.state().t == pytest.approx(0.1)
+
+
+def _servo_line(arm: SimArm, a: np.ndarray, b: np.ndarray, quat: np.ndarray, duration: float) -> None:
+    for k in range(round((duration + 0.3) / arm.period)):
+        arm.servo_pose(_min_jerk(a, b - a, k * arm.period, duration), quat)
+        arm.wait_period()
+        if arm.healthy():
+            return
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.01])
+def test_part_goes_into_a_slot_only_when_aligned(profile, offset):
+    arm = _arm(profile, task="slots")
+    s0 = arm.state()
+    goal = arm.task.v("slots")[0] + np.array([offset, 0.0, 0.0])
+    above = goal + np.array([0.0, 0.0, 0.06])
+    _servo_line(arm, s0.pos, above, s0.quat, 1.0)
+    _servo_line(arm, above, goal, s0.quat, 0.8)
+    z = float(arm.data.site_xpos[arm.sm.site["tool"]][2])
+    top = goal[2] + arm.task.f("slot_depth")
+    if offset == 0.0:
+        assert z == pytest.approx(goal[2], abs=1e-3)  # seated (4 mm play, 2 mm a side)
+        assert arm.healthy() is None
+    else:
+        assert z > top - 2e-3  # blocked by the pocket wall, 1 cm off
+        assert arm.data.ncon > 0
+        assert "torque" in (arm.healthy() or "")  # pushing into a wall: a protective stop
