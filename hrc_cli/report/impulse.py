@@ -146,7 +146,8 @@ def recording_section(rec: Any, *, ui: Ui, out_dir: Path | None, options: Mappin
     """The intention timeline the streaming classifier infers from a recording (``hrc report REC.mcap``).
 
     Skipped (None) when the recording has no wrench or twist topic — a teach recording of the hand
-    alone, for instance. Thresholds from ``--profile`` (``[intent]``), defaults otherwise.
+    alone, for instance. Thresholds from ``--profile`` (``[intent]``), else from the profile named in
+    the recording's metadata, else the defaults.
     """
     from hrc_cli.intent.impulse import PHASES, ImpulseParams, classify_recording
     from hrc_cli.io.profiles import load_profile
@@ -155,6 +156,10 @@ def recording_section(rec: Any, *, ui: Ui, out_dir: Path | None, options: Mappin
     if "/tcp/wrench" not in streams or "/tcp/twist" not in streams:
         return None
     profile = options.get("profile") if isinstance(options, Mapping) else None
+    if profile is None:  # the profile the recording was made with, when it is still there
+        recorded = (getattr(rec, "metadata", None) or {}).get("profile")
+        if recorded and Path(recorded).exists():
+            profile = recorded
     params = ImpulseParams.from_profile(load_profile(profile)) if profile is not None else ImpulseParams()
     out = classify_recording(rec, params)
     t, code = out["t"], out["intention"]
@@ -170,6 +175,7 @@ def recording_section(rec: Any, *, ui: Ui, out_dir: Path | None, options: Mappin
         except (KeyError, ValueError):
             truth = None
     result: dict[str, Any] = {
+        "profile": str(profile) if profile is not None else None,
         "samples": int(t.size), "changes": changes, "time_share": share, **out["counters"],
         "phases": {name: int(np.sum(out["phase"] == i)) for i, name in enumerate(PHASES)},
     }

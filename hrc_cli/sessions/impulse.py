@@ -227,6 +227,8 @@ def run(args: SessionArgs) -> dict[str, Any]:
     arm = open_arm(args.driver, profile, **options)
     runs: list[dict[str, Any]] = []
     with arm:
+        first = arm.state()
+        ImpulseClassifier.check_channels(first.wrench, first.lin_vel)  # a missing F/T channel fails here
         period = float(arm.period)
         trajs = speed_trajectories(dmp, start_pos=start, goal_pos=goal, taus=cfg.taus, tau0=cfg.duration, dt=period)
         stitcher = Stitcher(trajs, blend_s=cfg.blend_s)
