@@ -457,3 +457,21 @@ def test_disk_full_is_a_clear_error(background):
     ):
         for i in range(2000):
             w.pose("/tcp/pose", i * DT, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+
+
+def test_save_turns_a_recovered_file_into_a_complete_one(tmp_path):
+    full = tmp_path / "full.mcap"
+    _write(full, 300, metadata={"profile": "default"})
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(full.read_bytes()[:-5000])
+    rec = read_recording(cut)
+    assert rec.recovered
+    fixed = rec.save(tmp_path / "fixed.mcap")
+    again = read_recording(fixed)
+    assert not again.recovered and again.metadata == {"profile": "default"} and again.topics() == rec.topics()
+    for topic, st in rec.streams.items():
+        assert np.array_equal(again.streams[topic].t, st.t)
+        for name, arr in st.arrays().items():
+            assert np.array_equal(again.streams[topic].arrays()[name], arr)
+    with open(fixed, "rb") as f:  # indexed again: what Foxglove needs to seek
+        assert make_reader(f).get_summary().statistics.message_count == rec.message_count

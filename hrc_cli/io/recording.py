@@ -86,6 +86,7 @@ class RecordingWriter:
         metadata: Mapping[str, str] | None = None,
         flush_period_s: float = 0.05,
         frame_id: str = DEFAULT_FRAME,
+        topic_frames: Mapping[str, str] | None = None,
         background: bool = BACKGROUND,
     ) -> None:
         if not flush_period_s > 0:
@@ -101,6 +102,7 @@ class RecordingWriter:
         self._flush_ns = round(flush_period_s * _NS)
         self._half_ns = self._flush_ns // 2
         self._frame = frame_id
+        self._topic_frames = dict(topic_frames or {})  # frame id per topic, overriding frame_id
         self._topics: dict[str, _Topic] = {}
         self._schema_ids: dict[str, int] = {}
         self._chunk_t0: int | None = None
@@ -232,7 +234,7 @@ class RecordingWriter:
             sid = self._mcap.add_schema(schema, "ros2msg", cdr.SCHEMA_TEXT[schema].encode())
             self._schema_ids[schema] = sid
         state = self._mcap.add_channel(topic, "cdr", sid)
-        tp = _Topic(state, kind, cdr.layout(schema, self._frame, names))
+        tp = _Topic(state, kind, cdr.layout(schema, self._topic_frames.get(topic, self._frame), names))
         self._topics[topic] = tp
         return tp
 
@@ -354,6 +356,35 @@ class Recording:
             raise InputError(f"{self.path}: topic {topic} has no samples")
         meta = {"source": str(self.path), "topic": topic, "frame_id": s.frame_id, "recovered": self.recovered}
         return Trajectory(t=s.t.copy(), pos=s.pos.copy(), quat=s.quat.copy(), meta=meta)
+
+    def save(self, path: str | Path, *, metadata: Mapping[str, str] | None = None) -> Path:
+        """Write these streams, in time order, to a new complete recording (e.g. to give a recovered file
+        its index back so Foxglove can seek in it). Topics without samples are left out."""
+        streams = [s for s in self.streams.values() if len(s)]
+        which = (
+            np.concatenate([np.full(len(s), k) for k, s in enumerate(streams)])
+            if streams
+            else np.zeros(0, int)
+        )
+        rows = np.concatenate([np.arange(len(s)) for s in streams]) if streams else np.zeros(0, int)
+        ts = np.concatenate([s.t for s in streams]) if streams else np.zeros(0)
+        order = np.lexsort((which, ts))
+        frames = {s.topic: s.frame_id for s in streams}
+        lists = [{k: v.tolist() for k, v in s.arrays().items()} for s in streams]
+        meta = self.metadata if metadata is None else metadata
+        with RecordingWriter(path, metadata=meta, topic_frames=frames) as w:
+            for j in order.tolist():
+                s, r, a = streams[which[j]], rows[j], lists[which[j]]
+                t = float(ts[j])
+                if s.kind == "pose":
+                    w.pose(s.topic, t, a["pos"][r], a["quat"][r])
+                elif s.kind == "twist":
+                    w.twist(s.topic, t, a["lin"][r], a["ang"][r])
+                elif s.kind == "wrench":
+                    w.wrench(s.topic, t, a["force"][r], a["torque"][r])
+                else:
+                    w.scalars(s.topic, t, dict(zip(s.names, a["values"][r], strict=True)))
+        return Path(path)
 
 
 def read_recording(path: str | Path) -> Recording:
