@@ -54,7 +54,7 @@ def episodes(stream):
 
 
 def test_no_conflict_when_the_prediction_came_in_time(episodes):
-    session, eps = episodes
+    _, eps = episodes
     assert len(eps) == 50
     early = [e for e in eps if e["available_early"]]
     assert len(early) >= 40, "the classifier should be in time in most episodes"
