@@ -202,6 +202,8 @@ def test_writer_misuse_is_a_clear_error(tmp_path):
     w.close()  # idempotent
     with pytest.raises(ValueError, match="closed"):
         w.pose("/q", 1.0, (0, 0, 0), (0, 0, 0, 1))
+    with pytest.raises(ValueError, match="closed"):
+        w.pose("/p", 1.0, (0, 0, 0), (0, 0, 0, 1))  # a topic it already had
     st = read_recording(tmp_path / "x.mcap").streams["/s"]
     assert st.values.tolist() == [[1.0, 2.0], [4.0, 3.0]]
     with pytest.raises(InputError, match="cannot write recording"):

@@ -176,6 +176,7 @@ class RecordingWriter:
         if self._closed:
             return
         self._closed = True
+        self._topics = {}  # any later call re-registers and raises "closed"
         err: OSError | None = None
         try:
             self._mcap.finish()
@@ -207,7 +208,7 @@ class RecordingWriter:
         t0 = self._chunk_t0
         if t0 is None:
             self._chunk_t0 = ns
-        elif ns - t0 >= self._half_ns:
+        elif ns - t0 >= self._half_ns or len(self._mcap.buf) > _MAX_CHUNK_BYTES:
             if ns - t0 >= self._flush_ns or len(self._mcap.buf) > _MAX_CHUNK_BYTES:
                 self._mcap.flush_chunk()
                 self._chunk_t0 = ns
