@@ -6,11 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_dmp import bump_demo
 
 from hrc_cli.errors import InputError
 from hrc_cli.io.demo import load_demo, save_csv, save_trajectory
 from hrc_cli.motion import quaternion as Q
-from tests.test_dmp import bump_demo
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "recordings" / "curtain-wall-demo"

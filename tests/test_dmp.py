@@ -310,8 +310,7 @@ def test_params_from_profile_and_errors(tmp_path) -> None:
 def test_lasa_shapes_reproduced(shape: str) -> None:
     """First LASA demo (2D, mm), 50 basis functions: movement_primitives gets 0.09 / 0.70 / 0.86 / 0.71 mm."""
     import scipy.io as sio
-
-    from tests.conftest import LASA_DIR
+    from conftest import LASA_DIR
 
     path = LASA_DIR / f"{shape}.mat"
     if not path.exists():

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import REPO, run_hrc
 
 from hrc_cli.cli import main
-from tests.conftest import REPO, run_hrc
 
 DEMO = REPO / "recordings" / "curtain-wall-demo.mcap"
 CASES = REPO / "profiles" / "paper-tables.csv"

@@ -6,11 +6,11 @@ import json
 
 import numpy as np
 import pytest
+from test_dmp import GOAL, bump_demo
 
 from hrc_cli.errors import InputError
 from hrc_cli.io.skillfile import load_skill, save_skill
 from hrc_cli.motion.dmp import CartesianDMP, DmpParams
-from tests.test_dmp import GOAL, bump_demo
 
 
 @pytest.fixture(scope="module")
