@@ -21,8 +21,9 @@ leads or lags by up to ``delta`` (``lead_tolerance``), then the person adapts th
 state the tangential force is ~ ``K delta + (K / gamma) (v_preferred - v_robot)``: pushing when the
 robot is slow, holding back when it is fast, and a "stop" in the plan pulls back on a robot that keeps
 going until the person gives in. The intended point therefore never runs away from the robot.
-Choice: no reaction delay (muscle stiffness acts at once; the pace adaptation has time constant
-``1 / gamma``).
+Choices: no reaction delay (muscle stiffness acts at once; the pace adaptation has time constant
+``1 / gamma``); the intended pose and pace update every ``update_period`` (2 ms, held in between),
+the spring, damper and tremor every physics substep.
 """
 
 from __future__ import annotations
@@ -76,6 +77,8 @@ class OperatorParams:
         self.lead_tolerance = s.float("lead_tolerance", 0.01, min=0.0, max=0.5)  # m, delta
         self.min_speed = s.float("min_speed", 0.05, min=1e-3, max=5.0)  # m/s, v_min
         self.max_rate = s.float("max_rate", 3.0, min=1.0, max=20.0)
+        # s, how often the intended pose and pace are updated (the spring and tremor act every call)
+        self.update_period = s.float("update_period", 0.002, min=0.0, max=0.1)
         self.follow_stiffness = s.float("follow_stiffness", 100.0, min=0.0, max=1e4)  # N/m, light touch
         self.follow_time = s.float("follow_time", 0.15, min=1e-3, max=10.0)  # s
         self.follow_max_force = s.float("follow_max_force", 5.0, min=0.0, max=100.0)  # N
@@ -221,13 +224,13 @@ class PlannedOperator:
             self.anchor(np.asarray(pos, dtype=float), np.asarray(quat, dtype=float))
         if self._t_last is None:
             self._t_last = t
+            self._intend()
         dt = t - self._t_last
-        if dt > 0.0:
+        if dt >= p.update_period - 1e-9:  # the person's pace and intended pose update at this rate
             self._advance_clock(dt, px, py, pz)
             self._t_last = t
-        i, w = self._index()
-        hp, hv = self._lerp3("p", i, w), self._lerp3("v", i, w)
-        qh, wh = self._quat(i, w), self._lerp3("w", i, w)
+            self._intend()
+        hp, hv, qh, wh = self._cur
         rate = self._rate
         tp, tv = self._tremor.at(t)
         vx, vy, vz = lin_vel.tolist() if isinstance(lin_vel, np.ndarray) else lin_vel
@@ -294,6 +297,10 @@ class PlannedOperator:
         return self._tau >= self.plan.duration
 
     # --- internals ---------------------------------------------------------------------------------
+
+    def _intend(self) -> None:
+        i, w = self._index()
+        self._cur = (self._lerp3("p", i, w), self._lerp3("v", i, w), self._quat(i, w), self._lerp3("w", i, w))
 
     def _index(self) -> tuple[int, float]:
         assert self.plan is not None
