@@ -42,8 +42,7 @@ def replay(
 ) -> None:
     """Replay: the robot leads (servo mode) along the skill; prints tracking error (m) and loop step time (µs).
 
-    The arm first moves to the start pose (minimum-jerk, not recorded). In the sim the operator's
-    hand rests lightly on the handle.
+    The arm first moves to the start pose (minimum-jerk, not recorded), then runs the skill through the common control loop. In the sim the operator's hand rests lightly on the handle.
 
     Example: hrc replay skills/curtain-wall.json --driver sim --goal 0.2,-0.6,0.5 --tau 5 -o recordings/replay.mcap
     """
@@ -67,12 +66,20 @@ def replay(
             host=host, ft=ft, progress=progress, record_timing=record_timing,
         )
     st = summary["step_time_us"]
+    mm = 1e3
     ui.table(
-        "replay",
-        ["samples", "tracking RMS (m)", "tracking max (m)", "final error (m)", "step p50 (µs)", "step p99 (µs)",
-         "real-time factor (x)"],
-        [[summary["samples"], summary.get("tracking_rms_m"), summary.get("tracking_max_m"), summary.get("final_error_m"),
-          st["p50_us"], st["p99_us"], summary["realtime_factor"]]],
+        f"replay {skill}",
+        ["quantity", "value"],
+        [
+            ["samples", summary["samples"]],
+            ["duration (s)", summary["duration_s"]],
+            ["tracking RMS (mm)", summary.get("tracking_rms_m", float("nan")) * mm],
+            ["tracking max (mm)", summary.get("tracking_max_m", float("nan")) * mm],
+            ["final error to goal (mm)", summary.get("final_error_m", float("nan")) * mm],
+            ["loop step p50 (µs)", st["p50_us"]],
+            ["loop step p99 (µs)", st["p99_us"]],
+            ["real-time factor (x)", summary["realtime_factor"]],
+        ],
     )
     if out is not None and summary.get("recording"):
         ui.info(f"recording: {out}")

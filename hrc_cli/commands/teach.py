@@ -33,9 +33,7 @@ def teach(
 ) -> None:
     """Teach: the arm is compliant and is guided through the task; pose, twist and wrench go to MCAP.
 
-    With --driver sim the simulated operator of the profile's [scenario] guides it (ground truth on
-    /operator/*). Ctrl+C stops cleanly and keeps the file. Prints samples, duration (s) and the
-    real-time factor.
+    With --driver sim the simulated operator of the profile's scenario table guides it (ground truth on the /operator/* topics). Ctrl+C stops cleanly and keeps the file. Prints samples, duration (s) and the real-time factor.
 
     Example: hrc teach --driver sim --profile default -o recordings/curtain-wall-teach.mcap --seed 0
     """
@@ -62,9 +60,15 @@ def teach(
             advance(100.0 - done[0])
     st = summary["step_time_us"]
     ui.table(
-        "teach",
-        ["samples", "duration (s)", "real-time factor (x)", "step p50 (µs)", "step p99 (µs)", "recording"],
-        [[summary["samples"], summary["duration_s"], summary["realtime_factor"], st["p50_us"], st["p99_us"], str(out)]],
+        f"teach → {out}",
+        ["quantity", "value"],
+        [
+            ["samples", summary["samples"]],
+            ["duration (s)", summary["duration_s"]],
+            ["real-time factor (x)", summary["realtime_factor"]],
+            ["loop step p50 (µs)", st["p50_us"]],
+            ["loop step p99 (µs)", st["p99_us"]],
+        ],
     )
     if summary["interrupted"]:
         ui.warn(f"stopped by Ctrl+C; the recording is kept: {out}")
