@@ -2,7 +2,7 @@
 
 7D (position + quaternion) demonstration: 3 s minimum-jerk motion with a 5 cm lateral bump and a
 rotation, 50 weights per dimension (ANCHORS.md). Prints: fit time for N = 1 000 / 10 000 samples,
-one online step (median / p99), a full rollout of 10 000 steps (our vectorised rollout and our
+one online step (median / p99), a full rollout (times: best of several runs) of 10 000 steps (our vectorised rollout and our
 stepper in a Python loop), and the drift after the nominal end. Numbers, never assertions.
 
 Run: python bench/bench_dmp.py   (or make bench)
@@ -51,12 +51,13 @@ def wxyz(q: np.ndarray) -> np.ndarray:
 
 
 def timeit(fn, repeat: int) -> float:
+    """Best of ``repeat`` runs (s): the least disturbed by other load on a shared machine."""
     best = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         fn()
         best.append(time.perf_counter() - t0)
-    return statistics.median(best)
+    return min(best)
 
 
 def mp_model(d: Trajectory, dt: float, int_dt: float | None = None):
@@ -70,14 +71,14 @@ def mp_model(d: Trajectory, dt: float, int_dt: float | None = None):
 def row(name: str, ours: float, theirs: float | None, unit: str, scale: float) -> None:
     th = f"{theirs * scale:12.1f}" if theirs is not None else f"{'n/a':>12}"
     ratio = f"{theirs / ours:8.1f}x" if theirs is not None and ours > 0 else f"{'':>9}"
-    print(f"{name:44s} {ours * scale:12.2f} {th} {unit:>5} {ratio}")
+    print(f"{name:52s} {ours * scale:12.2f} {th} {unit:>5} {ratio}")
 
 
 def main() -> None:
     print(f"movement_primitives: {'available' if MpCartesianDMP else 'NOT installed (' + MP_ERROR + ')'}")
-    print(f"{'operation':44s} {'hrc':>12} {'mp 0.9.1':>12} {'unit':>5} {'mp/hrc':>9}")
+    print(f"{'operation':52s} {'hrc':>12} {'mp 0.9.1':>12} {'unit':>5} {'mp/hrc':>9}")
     params = DmpParams()
-    for n, rep_mp in ((1000, 3), (10000, 1)):
+    for n, rep_mp in ((1000, 3), (10000, 2)):
         d = demo(n)
         CartesianDMP.fit(d, params)  # warm imports
         warm = timeit(lambda d=d: CartesianDMP.fit(d, params), 5)
@@ -131,7 +132,7 @@ def main() -> None:
     theirs = None
     if MpCartesianDMP:
         m = mp_model(d, dt, dt)  # one internal step per output step (its default int_dt would be slower)
-        theirs = timeit(m.open_loop, 1)
+        theirs = timeit(m.open_loop, 2)
     row("full rollout 7D, 10 000 steps (vectorised)", vec, theirs, "ms", 1e3)
     row("full rollout 7D, 10 000 steps (stepper loop)", lp, theirs, "ms", 1e3)
 
@@ -142,7 +143,7 @@ def main() -> None:
         m = mp_model(d, 0.002, 0.002)
         tt, Y = m.open_loop(run_t=2 * T)
         mp_drift = float(np.linalg.norm(Y[tt >= T, :3] - GOAL, axis=1).max())
-    print(f"{'max |pos - goal| in [T, 2T] (m)':44s} {drift:12.2e} {mp_drift if mp_drift is not None else float('nan'):12.2e}")
+    print(f"{'max |pos - goal| in [T, 2T] (m)':52s} {drift:12.2e} {mp_drift if mp_drift is not None else float('nan'):12.2e}")
 
 
 if __name__ == "__main__":
