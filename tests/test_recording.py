@@ -477,3 +477,23 @@ def test_save_turns_a_recovered_file_into_a_complete_one(tmp_path):
             assert np.array_equal(again.streams[topic].arrays()[name], arr)
     with open(fixed, "rb") as f:  # indexed again: what Foxglove needs to seek
         assert make_reader(f).get_summary().statistics.message_count == rec.message_count
+
+
+def test_garbage_after_good_chunks_keeps_the_good_chunks(tmp_path):
+    full = tmp_path / "full.mcap"
+    _write(full, 200)
+    with open(full, "rb") as f:
+        first = make_reader(f).get_summary().chunk_indexes[:3]
+    cut = first[-1].chunk_start_offset + first[-1].chunk_length
+    rng = np.random.default_rng(2)
+    for trial in range(30):
+        junk = rng.integers(0, 256, size=300, dtype=np.uint8).tobytes()
+        if trial % 2:  # a plausible record header (schema, channel, chunk, ...) with a small length
+            junk = bytes([int(rng.integers(1, 16))]) + struct.pack("<Q", int(rng.integers(0, 40))) + junk
+        path = tmp_path / "junk.mcap"
+        path.write_bytes(full.read_bytes()[:cut] + junk)
+        rec = read_recording(path)
+        assert rec.recovered and len(rec.streams["/tcp/pose"]) >= 1
+        ref = read_recording(full).streams["/tcp/pose"]
+        got = rec.streams["/tcp/pose"]
+        assert np.array_equal(got.pos, ref.pos[: len(got)])

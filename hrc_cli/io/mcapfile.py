@@ -509,59 +509,63 @@ def scan(data: bytes) -> Scan:
         end = off + 9 + ln
         if end > size:
             break
-        body = buf[off + 9 : end]
-        if op == Opcode.MESSAGE_INDEX and pending is not None:
-            cid, nbytes = unpack("<HI", body, 0)
-            pairs = np.frombuffer(body, "<u8", count=nbytes // 8, offset=6)
-            pending[1][cid] = pairs[1::2].astype(np.int64)
-            off = end
-            res.end_of_data = off
-            continue
-        settle()
-        if op == Opcode.CHUNK:
-            _, _, usize, crc = unpack("<QQQI", body, 0)
-            comp, p = _str(body, 28)
-            (clen,) = unpack("<Q", body, p)
-            packed = body[p + 8 : p + 8 + clen]
-            try:
-                if comp == "zstd":
-                    raw = decompressor.decompress(packed, max_output_size=usize)
-                elif comp == "":
-                    raw = bytes(packed)
-                elif comp == "lz4":
-                    import lz4.frame
+        try:
+            body = buf[off + 9 : end]
+            if op == Opcode.MESSAGE_INDEX and pending is not None:
+                cid, nbytes = unpack("<HI", body, 0)
+                pairs = np.frombuffer(body, "<u8", count=nbytes // 8, offset=6)
+                pending[1][cid] = pairs[1::2].astype(np.int64)
+                off = end
+                res.end_of_data = off
+                continue
+            settle()
+            if op == Opcode.CHUNK:
+                _, _, usize, crc = unpack("<QQQI", body, 0)
+                comp, p = _str(body, 28)
+                (clen,) = unpack("<Q", body, p)
+                packed = body[p + 8 : p + 8 + clen]
+                try:
+                    if comp == "zstd":
+                        raw = decompressor.decompress(packed, max_output_size=usize)
+                    elif comp == "":
+                        raw = bytes(packed)
+                    elif comp == "lz4":
+                        import lz4.frame
 
-                    raw = lz4.frame.decompress(bytes(packed))
+                        raw = lz4.frame.decompress(bytes(packed))
+                    else:
+                        raise ValueError(f"unsupported compression {comp!r}")
+                    if len(raw) != usize or (crc and zlib.crc32(raw) != crc):
+                        raise ValueError("CRC or size mismatch")
+                except (zstandard.ZstdError, ValueError, RuntimeError) as exc:
+                    res.bad_chunks += 1
+                    res.notes.append(f"a damaged chunk at byte {off} was skipped ({exc})")
                 else:
-                    raise ValueError(f"unsupported compression {comp!r}")
-                if len(raw) != usize or (crc and zlib.crc32(raw) != crc):
-                    raise ValueError("CRC or size mismatch")
-            except (zstandard.ZstdError, ValueError, RuntimeError) as exc:
-                res.bad_chunks += 1
-                res.notes.append(f"a damaged chunk at byte {off} was skipped ({exc})")
-            else:
-                pending = (raw, {})
-        elif op == Opcode.SCHEMA:
-            s = _schema(body)
-            res.schemas[s.id] = s
-        elif op == Opcode.CHANNEL:
-            c = _channel(body)
-            res.channels[c.id] = c
-        elif op == Opcode.METADATA:
-            _, p = _str(body, 0)
-            meta, _ = _map(body, p)
-            res.metadata.update(meta)
-        elif op == Opcode.HEADER:
-            _, p = _str(body, 0)
-            res.library, _ = _str(body, p)
-        elif op == Opcode.MESSAGE:  # an unchunked file: messages directly in the data section
-            pieces.append(bytes(buf[off:end]))
-            (cid,) = unpack("<H", body, 0)
-            per_channel.setdefault(cid, []).append(np.array([base], np.int64))
-            base += end - off
-        elif op == Opcode.DATA_END:
-            res.complete = True
-            res.end_of_data = end
+                    pending = (raw, {})
+            elif op == Opcode.SCHEMA:
+                s = _schema(body)
+                res.schemas[s.id] = s
+            elif op == Opcode.CHANNEL:
+                c = _channel(body)
+                res.channels[c.id] = c
+            elif op == Opcode.METADATA:
+                _, p = _str(body, 0)
+                meta, _ = _map(body, p)
+                res.metadata.update(meta)
+            elif op == Opcode.HEADER:
+                _, p = _str(body, 0)
+                res.library, _ = _str(body, p)
+            elif op == Opcode.MESSAGE:  # an unchunked file: messages directly in the data section
+                pieces.append(bytes(buf[off:end]))
+                (cid,) = unpack("<H", body, 0)
+                per_channel.setdefault(cid, []).append(np.array([base], np.int64))
+                base += end - off
+            elif op == Opcode.DATA_END:
+                res.complete = True
+                res.end_of_data = end
+                break
+        except (struct.error, ValueError, IndexError) as exc:
+            res.notes.append(f"a malformed record at byte {off} ({exc}); reading stopped there")
             break
         off = end
         res.end_of_data = off
