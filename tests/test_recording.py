@@ -497,3 +497,55 @@ def test_garbage_after_good_chunks_keeps_the_good_chunks(tmp_path):
         ref = read_recording(full).streams["/tcp/pose"]
         got = rec.streams["/tcp/pose"]
         assert np.array_equal(got.pos, ref.pos[: len(got)])
+
+
+@pytest.mark.parametrize(
+    ("frame", "names"),
+    [
+        ("base", ()),
+        ("", ("a",)),
+        ("b", ("ab", "abc", "abcd", "abcde")),
+        ("tool0_flange", ("phase", "ν", "x" * 13)),
+    ],
+)
+def test_cdr_bytes_match_the_reference_ros2_encoder(frame, names):
+    """Byte-for-byte what mcap-ros2-support serialises, for odd string lengths and empty sequences."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    hdr = {"stamp": {"sec": 7, "nanosec": 123456789}, "frame_id": frame}
+    v = [0.25 * (i + 1) for i in range(7)]
+    msgs = {
+        cdr.POSE: {
+            "header": hdr,
+            "pose": {
+                "position": dict(zip("xyz", v[:3], strict=True)),
+                "orientation": dict(zip("xyzw", v[3:], strict=True)),
+            },
+        },
+        cdr.TWIST: {
+            "header": hdr,
+            "twist": {
+                "linear": dict(zip("xyz", v[:3], strict=True)),
+                "angular": dict(zip("xyz", v[3:6], strict=True)),
+            },
+        },
+        cdr.WRENCH: {
+            "header": hdr,
+            "wrench": {
+                "force": dict(zip("xyz", v[:3], strict=True)),
+                "torque": dict(zip("xyz", v[3:6], strict=True)),
+            },
+        },
+        cdr.SCALARS: {"header": hdr, "names": list(names), "values": v[: len(names)]},
+    }
+    for schema, msg in msgs.items():
+        ref = serialize_dynamic(schema, cdr.SCHEMA_TEXT[schema])[schema](msg)
+        lay = cdr.layout(schema, frame, names if schema == cdr.SCALARS else ())
+        ours = cdr.encode(lay, 7, 123456789, v[: lay.k])
+        assert ours == bytes(ref), schema
+        back = cdr.decode(schema, ours)
+        assert (
+            back.frame_id == frame
+            and list(back.values) == v[: lay.k]
+            and back.names == (names if schema == cdr.SCALARS else ())
+        )
