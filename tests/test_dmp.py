@@ -323,3 +323,24 @@ def test_lasa_shapes_reproduced(shape: str) -> None:
     rmse = float(np.sqrt(np.mean(np.sum((out.pos[:, :2] - pos) ** 2, axis=1))))
     assert rmse < 0.1  # mm
     assert np.linalg.norm(out.pos[-1, :2] - pos[-1]) < 1e-6
+
+
+def test_paper_tables_also_hold_for_the_online_stepper() -> None:
+    """Tables 1-3 targets reached at T when the skill is stepped at 500 Hz (as the control loop does)."""
+    from conftest import REPO
+
+    from hrc_cli.io.demo import load_demo
+    from hrc_cli.report.generalization import load_cases
+    from hrc_cli.report.metrics import eq12_error
+
+    dmp = CartesianDMP.fit(load_demo(REPO / "recordings" / "curtain-wall-demo.csv"), DmpParams())
+    for case in load_cases(REPO / "profiles" / "paper-tables.csv"):
+        st = dmp.stepper(start_pos=case.start, goal_pos=case.goal)
+        first = st.last
+        for _ in range(round(dmp.tau / 0.002)):
+            s = st.step(0.002)
+        assert st.progress == pytest.approx(1.0, abs=1e-9)
+        if case.measure == "end":
+            assert eq12_error(case.goal, s.pos, dmp.goal_pos) <= 0.01
+        else:
+            assert eq12_error(case.start, first.pos, dmp.start_pos) <= 0.01
