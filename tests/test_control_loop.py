@@ -250,3 +250,15 @@ def test_trajectory_reference_and_min_jerk_move():
     assert outs[-1].done and np.allclose(outs[-1].pos, [0.1, 0.0, 0.0])
     with pytest.raises(ValueError):
         ControlLoop(FakeArm(), LIMITS, mode="servo").run(None)
+
+
+def test_an_exception_in_a_hook_stops_the_arm_and_propagates():
+    arm = FakeArm()
+
+    def broken(ctx):
+        if ctx.k == 10:
+            raise RuntimeError("hook bug")
+
+    with pytest.raises(RuntimeError, match="hook bug"):
+        ControlLoop(arm, LIMITS, mode="servo", after_step=[broken]).run(Line(arm.pos.copy()))
+    assert arm.stops == 1

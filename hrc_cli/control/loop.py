@@ -306,6 +306,9 @@ class ControlLoop:
                     _sleep_until(wall0 + (res.samples) * period)
         except KeyboardInterrupt:
             res.interrupted = True
+        except BaseException:
+            _safe_stop(arm)  # any other failure (device error, a hook's bug): stop the arm, then re-raise
+            raise
         finally:
             res.wall_s = time.perf_counter() - wall0
             res.clamped = self.limiter.clamped
