@@ -122,3 +122,26 @@ def test_sample_at_and_tangents():
     assert np.allclose(sample_at(v, np.array([0.5, 8.25, 20.0])), [[0.5, 1.0], [8.25, 16.5], [9.0, 18.0]])
     t = path_tangents(np.array([[0.0, 0, 0], [1, 0, 0], [1, 0, 0], [2, 0, 0]]))
     assert np.allclose(t[:, 0], 1.0)
+
+
+def test_backward_wiggle_of_the_reference_needs_chord_tangents_or_the_gap_guard():
+    """A demonstration that jitters 1 mm while leaving the groove: a plane facing back would only be
+    crossed at the far end of the measured cycle (the path comes back down into the end groove)."""
+    from hrc_cli.learn.align import chord_tangents
+
+    z = np.concatenate([[0.0, 0.0005, 0.001, 0.0008, 0.0006, 0.0004], np.linspace(0.0006, 0.05, 20)])  # up, down, up
+    up = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
+    over = np.column_stack([np.zeros(30), np.linspace(0.0, 0.3, 30), np.full(30, 0.05)])
+    down = np.column_stack([np.zeros(20), np.full(20, 0.3), np.linspace(0.05, 0.0, 20)])
+    ref = np.vstack([up, over[1:], down[1:]])
+    meas = np.vstack([np.column_stack([np.zeros(50), np.zeros(50), np.linspace(0, 0.05, 50)]),
+                      np.column_stack([np.zeros(100), np.linspace(0, 0.3, 100), np.full(100, 0.05)]),
+                      np.column_stack([np.zeros(50), np.full(50, 0.3), np.linspace(0.05, 0.0, 50)])])
+    naive = project(ref, meas)
+    assert naive[3] > 150          # the plane at j = 3 faces back: "crossed" only in the end groove
+    fixed = project(ref, meas, chord_tangents(ref, 0.01))
+    guarded = project(ref, meas, max_gap=0.02)
+    for kappa in (fixed, guarded):
+        p = sample_at(meas, kappa)
+        assert np.max(np.linalg.norm(p - ref, axis=1)) < 0.02
+        assert np.all(np.diff(kappa) >= 0)

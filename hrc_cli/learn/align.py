@@ -43,6 +43,25 @@ def path_tangents(pos: np.ndarray) -> np.ndarray:
     return np.where(n > 1e-15, d / np.maximum(n, 1e-300), 0.0)
 
 
+def chord_tangents(pos: np.ndarray, chord: float) -> np.ndarray:
+    """Unit tangents (N, D) over a chord of at least ``chord`` (m of arc length) centred on each point.
+
+    Robust to sub-chord wiggles of the reference (a demonstration that jitters while leaving the
+    groove): central differences there point backwards, and a normal plane that faces back is only
+    crossed again at the far end of the measured cycle.
+    """
+    pos = np.asarray(pos, dtype=float)
+    if pos.shape[0] < 2 or chord <= 0.0:
+        return path_tangents(pos)
+    seg = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    lo = np.clip(np.searchsorted(s, s - chord / 2, side="right") - 1, 0, pos.shape[0] - 1)
+    hi = np.clip(np.searchsorted(s, s + chord / 2, side="left"), 0, pos.shape[0] - 1)
+    d = pos[hi] - pos[lo]
+    n = np.linalg.norm(d, axis=1, keepdims=True)
+    return np.where(n > 1e-15, d / np.maximum(n, 1e-300), path_tangents(pos))
+
+
 def augment(pos: np.ndarray, rotvec: np.ndarray | None, weight: float) -> np.ndarray:
     """Stack positions (N, 3) with ``weight`` (m/rad) times rotation vectors (N, 3) for Eq. 22's
     orientation term; returns the positions alone when ``weight`` is 0 or there is no orientation."""
@@ -52,11 +71,15 @@ def augment(pos: np.ndarray, rotvec: np.ndarray | None, weight: float) -> np.nda
     return np.hstack([pos, weight * np.asarray(rotvec, dtype=float)])
 
 
-def project(ref_pos: np.ndarray, meas_pos: np.ndarray, ref_tan: np.ndarray | None = None) -> np.ndarray:
+def project(
+    ref_pos: np.ndarray, meas_pos: np.ndarray, ref_tan: np.ndarray | None = None, max_gap: float | None = None
+) -> np.ndarray:
     """Projection alignment with the crossing test (Eq. 22): fractional indices (M,), non-decreasing.
 
     ``ref_pos`` (M, D) and ``meas_pos`` (N, D) are positions, or :func:`augment`-ed poses; the
-    tangents default to :func:`path_tangents` of the reference.
+    tangents default to :func:`path_tangents` of the reference. ``max_gap`` (m), a guard for the
+    learning session: a crossing farther than this from its reference point is not accepted, the
+    previous projected point is kept and the pointer stays (the online projector has no guard).
     """
     ref_pos = np.asarray(ref_pos, dtype=float)
     meas_pos = np.asarray(meas_pos, dtype=float)
@@ -66,7 +89,40 @@ def project(ref_pos: np.ndarray, meas_pos: np.ndarray, ref_tan: np.ndarray | Non
         raise ValueError("reference and measured samples must have the same dimension")
     t_ref = path_tangents(ref_pos) if ref_tan is None else np.asarray(ref_tan, dtype=float)
     offs = np.einsum("ij,ij->i", ref_pos, t_ref)
+    if max_gap is not None:
+        return _crossing_guarded(meas_pos, ref_pos, t_ref, offs, float(max_gap))
     return _crossing_lists(meas_pos, t_ref, offs)
+
+
+def _crossing_guarded(x_meas: np.ndarray, x_ref: np.ndarray, t_ref: np.ndarray, offs: np.ndarray, gap: float) -> np.ndarray:
+    """:func:`_crossing_lists` with the ``max_gap`` guard (numpy rows; used once per cycle, not per sample)."""
+    n = x_meas.shape[0]
+    out = np.empty(x_ref.shape[0])
+    k = 0
+    prev = 0.0
+    gap2 = gap * gap
+    for j in range(x_ref.shape[0]):
+        t, o = t_ref[j], offs[j]
+        k0 = k
+        gk = float(x_meas[k] @ t - o)
+        g1 = None
+        while k + 1 < n:
+            g1 = float(x_meas[k + 1] @ t - o)
+            if g1 >= 0.0:
+                break
+            k += 1
+            gk = g1
+            g1 = None
+        kap = k + (-gk) / (g1 - gk) if (g1 is not None and gk < 0.0) else float(k)
+        i = min(int(kap), n - 2) if n > 1 else 0
+        w = kap - i
+        pt = x_meas[i] * (1.0 - w) + x_meas[min(i + 1, n - 1)] * w
+        if float(np.sum((pt - x_ref[j]) ** 2)) > gap2:
+            k, kap = k0, prev  # no acceptable crossing near this reference point: keep the previous one
+        kap = max(kap, prev)
+        out[j] = kap
+        prev = kap
+    return out
 
 
 def _crossing_lists(x_meas: np.ndarray, t_ref: np.ndarray, offs: np.ndarray) -> np.ndarray:
@@ -142,30 +198,40 @@ class OnlineProjector:
 
     def update(self, x: np.ndarray | list[float]) -> list[tuple[int, float]]:
         """Add one measured sample (position, or augmented position); resolve the planes it crosses."""
-        xs = [float(v) for v in x]
+        xs = x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
         resolved: list[tuple[int, float]] = []
         n = self._n
         self._n += 1
-        if n == 0:
-            self._g_prev_x = xs
-            return resolved
         prev_x = self._g_prev_x
-        assert prev_x is not None
+        self._g_prev_x = xs
+        if n == 0 or prev_x is None:
+            return resolved
         k = n - 1  # the pointer: last sample known to be behind the current plane (or the start)
-        while self.j < self._m:
-            t = self._tan[self.j]
-            o = self._off[self.j]
-            g1 = sum(a * b for a, b in zip(xs, t, strict=False)) - o
+        tans, offs, m = self._tan, self._off, self._m
+        three = len(xs) == 3
+        if three:
+            a0, a1, a2 = xs
+            b0, b1, b2 = prev_x
+        while self.j < m:
+            t = tans[self.j]
+            o = offs[self.j]
+            if three:
+                g1 = a0 * t[0] + a1 * t[1] + a2 * t[2] - o
+            else:
+                g1 = sum(a * b for a, b in zip(xs, t, strict=False)) - o
             if g1 < 0.0:
                 break  # still behind this plane: wait for more samples
-            gk = sum(a * b for a, b in zip(prev_x, t, strict=False)) - o
+            if three:
+                gk = b0 * t[0] + b1 * t[1] + b2 * t[2] - o
+            else:
+                gk = sum(a * b for a, b in zip(prev_x, t, strict=False)) - o
             kap = k + (-gk) / (g1 - gk) if gk < 0.0 else float(k)
-            kap = max(kap, self._prev)
+            if kap < self._prev:
+                kap = self._prev
             self.kappa[self.j] = kap
             resolved.append((self.j, kap))
             self._prev = kap
             self.j += 1
-        self._g_prev_x = xs
         return resolved
 
     def finish(self) -> np.ndarray:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from hrc_cli.io.profiles import Profile
-from hrc_cli.learn.align import align, augment, sample_at
+from hrc_cli.learn.align import align, augment, chord_tangents, project, sample_at
 from hrc_cli.learn.policy import Policy, sym_to_vec
 from hrc_cli.learn.spatial import offset_update, quat_offset_update
 from hrc_cli.learn.speed import speed_variance_update, stop_mask, temporal_update
@@ -29,7 +29,8 @@ from hrc_cli.motion import quaternion as Q
 
 @dataclass(frozen=True)
 class LearningRates:
-    """``[learning]``: learning rates (Eqs. 6, 9, 11), stop detection, the orientation weight of Eq. 22."""
+    """``[learning]``: learning rates (Eqs. 6, 9, 11), stop detection, Eq. 22's orientation weight,
+    the chord (m) over which the projection's reference tangents are taken and its ``max_gap`` guard (m)."""
 
     zeta_p: float = 0.5
     zeta_o: float = 0.5
@@ -38,6 +39,8 @@ class LearningRates:
     stop_margin: float = 0.3
     rot_weight: float = 0.0
     ridge: float = 1e-6
+    tangent_chord: float = 0.01
+    max_gap: float = 0.05
 
     @classmethod
     def from_profile(cls, profile: Profile) -> LearningRates:
@@ -51,6 +54,8 @@ class LearningRates:
             stop_margin=s.float("stop_margin", d.stop_margin, min=0.0, max=5.0),
             rot_weight=s.float("rot_weight", d.rot_weight, min=0.0, max=10.0),
             ridge=s.float("ridge", d.ridge, min=0.0, max=1.0),
+            tangent_chord=s.float("tangent_chord", d.tangent_chord, min=0.0, max=1.0),
+            max_gap=s.float("max_align_gap", d.max_gap, min=1e-4, max=10.0),
         )
 
 
@@ -89,11 +94,13 @@ def learn_cycle(policy: Policy, cyc: CycleSamples, method: str, rates: LearningR
         r_meas = Q.rotvec_between(np.broadcast_to(q_ref0, quat.shape), quat)
         ref_x = augment(tab.pos, r_ref, z.rot_weight)
         meas_x = augment(pos, r_meas, z.rot_weight)
-        ref_t = np.hstack([tab.tangent, z.rot_weight * tab.rot_tangent])
+        ref_t = np.hstack([chord_tangents(tab.pos, z.tangent_chord), z.rot_weight * tab.rot_tangent])
         ref_t /= np.maximum(np.linalg.norm(ref_t, axis=1, keepdims=True), 1e-12)
-        kappa = align("projection", ref_x, meas_x, ref_tan=ref_t)
+        kappa = project(ref_x, meas_x, ref_t, max_gap=z.max_gap)
+    elif method == "projection":
+        kappa = project(tab.pos, pos, chord_tangents(tab.pos, z.tangent_chord), max_gap=z.max_gap)
     else:
-        kappa = align(method, tab.pos, pos, ref_phase=s, meas_phase=cyc.phase, ref_tan=tab.tangent)
+        kappa = align(method, tab.pos, pos, ref_phase=s, meas_phase=cyc.phase)
     p_m = sample_at(pos, kappa)
     q_m = Q.normalize(sample_at(quat, kappa))
     q_m = np.where(np.sum(q_m * tab.quat, axis=1, keepdims=True) < 0, -q_m, q_m)

@@ -279,7 +279,11 @@ def _cycle(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfi
                            after_step=[hooks.after_step])
         res = loop.run(ref, settle=cfg.settle, duration=min(cfg.max_cycle_time, 6.0 * policy.tau + 10.0))
     if res.stop_reason:
-        raise HrcError(f"cycle {cycle} stopped: {res.stop_reason}")
+        where = ""
+        if hooks.rows["pos"]:
+            p = hooks.rows["pos"][-1]
+            where = f" at {100.0 * ref.x / (ref.g - 1):.0f}% of the path, TCP ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m"
+        raise HrcError(f"cycle {cycle} stopped{where}: {res.stop_reason}")
     if not res.finished:
         raise HrcError(f"cycle {cycle} did not reach the end of the path within {res.duration:.1f} s")
     samples = hooks.samples()
@@ -308,7 +312,7 @@ def _cycle(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfi
     row = [cycle, info["duration_s"], info["mean_nu"], info["max_nu"], info["deviation_max_mm"], dm,
            f"{info['k_lateral_min']:.0f}-{info['k_lateral_max']:.0f}", stops]
     arr = {
-        "t": samples.t, "pos": samples.pos, "nu": samples.nu, "nu_c": samples.nu_c, "nu_h": samples.nu_h,
+        "t": samples.t, "pos": samples.pos, "quat": samples.quat, "nu": samples.nu, "nu_c": samples.nu_c, "nu_h": samples.nu_h,
         "phase": samples.phase, "speed": np.linalg.norm(hooks.array("lin_vel"), axis=1),
         "stopped": diag["stopped_samples"], "suspended": diag["suspended"],
         "grid_nu_c": new_tab.nu_c, "grid_kdiag": new_tab.kdiag, "grid_sigma_diag": np.einsum("gii->gi", new_tab.sigma_path),

@@ -183,10 +183,14 @@ class CompliantDemo:
     orientation is compliant too, and a rod a few degrees off does not go back into a 4 mm groove; so
     we make the demonstration compliant in translation only: a pure damping admittance
     ``v = deadband(F) / D`` (``[learning] demo_damping``, N s/m) while the orientation is held at the
-    start. ``reference`` is a :class:`ReferenceSource` for the loop; ``before_command`` sets the command.
+    start. The command is kept within ``leash`` (m) of the measured position: pushed into a contact
+    (the rod on the groove floor) a free admittance would otherwise run away. ``reference`` is a
+    :class:`ReferenceSource` for the loop; ``before_command`` sets the command.
     """
 
-    def __init__(self, start_pos: np.ndarray, start_quat: np.ndarray, damping: float, deadband: float = 1.0) -> None:
+    def __init__(self, start_pos: np.ndarray, start_quat: np.ndarray, damping: float, deadband: float = 1.0,
+                 leash: float = 0.003) -> None:
+        self.leash = float(leash)
         self.pos = np.asarray(start_pos, dtype=float).copy()
         self.quat = np.asarray(start_quat, dtype=float).copy()
         self.d = float(damping)
@@ -206,5 +210,9 @@ class CompliantDemo:
         f = f * ((n - self.deadband) / n) if n > self.deadband else np.zeros(3)
         self.vel = f / self.d
         self.pos = self.pos + ctx.loop.period * self.vel
+        lead = self.pos - ctx.state.pos
+        ln = float(np.linalg.norm(lead))
+        if ln > self.leash:  # in contact (rod on the groove floor) the command must not run away
+            self.pos = ctx.state.pos + lead * (self.leash / ln)
         ctx.command_pos = self.pos.copy()
         ctx.command_quat = self.quat.copy()

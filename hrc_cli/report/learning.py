@@ -1,0 +1,171 @@
+"""`hrc report runs/NAME` for a learning run (seed 001): the cycle table and Figs. 4-8 against path length.
+
+Reads ``summary.json`` and ``learning.npz`` written by :mod:`hrc_cli.sessions.learning` and writes
+(PNG, into ``out_dir`` or ``RUN/report``):
+
+* ``fig5_positions.png``  positional part of the repetitions (x, y, z of the TCP) and the final policy
+  (dashed), with the operator's intended path, against normalised path length (the paper's Fig. 5);
+* ``fig6_speed_factor.png`` speed factor nu of every cycle, the learned nu_c and the operator's
+  preferred one (Fig. 6);
+* ``fig7_variances.png``  positional variances in the path frame (normal, binormal) per cycle (Fig. 7);
+* ``fig8_gains.png``      learned stiffness along tangent, normal, binormal per cycle (Fig. 8);
+* ``fig4_deviation.png``  distance of the learned path from the intended one per cycle.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrc_cli.errors import InputError
+from hrc_cli.learn.metrics import normalised_path_length
+from hrc_cli.ui import Ui
+
+COLUMNS = ("cycle", "duration (s)", "mean nu", "max nu", "deviation max (mm)", "distance measure",
+           "K lateral min (N/m)", "K lateral max (N/m)", "stops", "suspended (%)")
+
+
+def _load(path: Path) -> tuple[dict[str, Any], Any]:
+    try:
+        summary = json.loads((path / "summary.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: cannot read summary.json ({exc})") from None
+    npz = path / "learning.npz"
+    if not npz.exists():
+        raise InputError(f"{path}: learning.npz is missing (the run did not finish?)")
+    try:
+        arrays = np.load(npz)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{npz}: cannot read ({exc})") from None
+    return summary, arrays
+
+
+def report(path: Path, *, ui: Ui, out_dir: Path | None = None, options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Tables on stderr, figures as PNG; returns the result dict (``--json``)."""
+    path = Path(path)
+    summary, arr = _load(path)
+    out = Path(out_dir) if out_dir is not None else path / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    cycles = summary.get("per_cycle", [])
+    rows = [[c["cycle"], c["duration_s"], c["mean_nu"], c["max_nu"], c["deviation_max_mm"], c["distance_measure"],
+             c["k_lateral_min"], c["k_lateral_max"], c["stops"], 100.0 * c.get("suspended_fraction", 0.0)] for c in cycles]
+    ui.table(f"learning run {path} ({summary.get('align')} alignment, seed {summary.get('seed')})", COLUMNS, rows)
+    f = summary.get("final", {})
+    seg = f.get("stiffness_lateral_n_per_m", {})
+    ui.table("after the last cycle", ["result", "value"], [
+        ["max deviation from the intended path (mm)", f.get("deviation_max_mm")],
+        ["mean deviation (mm)", f.get("deviation_mean_mm")],
+        ["distance measure", f.get("distance_measure")],
+        ["lateral stiffness start / middle / end (N/m)", " / ".join(f"{seg.get(k, float('nan')):.0f}" for k in ("start", "middle", "end"))],
+        ["stiffness ratio ends : middle", f.get("stiffness_ratio_ends_to_middle")],
+        ["speed profile error, middle 80 % (max)", f.get("speed_profile_error_max")],
+        ["stops detected", f.get("stops_detected")],
+    ])
+    figures = _figures(arr, [c["cycle"] for c in cycles], out)
+    ui.info(f"figures: {', '.join(str(p) for p in figures)}")
+    return {"mode": "learning", "run": str(path), "align": summary.get("align"), "cycles": cycles, "final": f,
+            "figures": [str(p) for p in figures]}
+
+
+def _figures(arr: Any, cycles: list[int], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = arr.files
+    cmap = plt.get_cmap("viridis")
+    colour = {c: cmap(i / max(len(cycles) - 1, 1)) for i, c in enumerate(cycles)}
+    written: list[Path] = []
+
+    def save(fig: Any, name: str) -> None:
+        p = out / name
+        fig.tight_layout()
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+
+    # Fig. 5: positional part of the repetitions
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    for c in cycles:
+        pos = arr[f"c{c:02d}_pos"]
+        u = normalised_path_length(pos)
+        for k, ax in enumerate(axes):
+            ax.plot(u, pos[:, k], color=colour[c], lw=0.8, label=f"cycle {c}" if k == 0 else None)
+    if "final_pos" in files:
+        fp = arr["final_pos"]
+        for k, ax in enumerate(axes):
+            ax.plot(normalised_path_length(fp), fp[:, k], "k--", lw=1.2, label="learned policy" if k == 0 else None)
+    if "intended" in files:
+        ip = arr["intended"]
+        for k, ax in enumerate(axes):
+            ax.plot(normalised_path_length(ip), ip[:, k], color="tab:red", lw=0.8, alpha=0.7,
+                    label="intended" if k == 0 else None)
+    for k, ax in enumerate(axes):
+        ax.set_ylabel(f"{'xyz'[k]} (m)")
+    axes[-1].set_xlabel("normalised path length")
+    axes[0].legend(fontsize=6, ncol=3)
+    axes[0].set_title("positional part of the repetitions (Fig. 5)")
+    save(fig, "fig5_positions.png")
+
+    # Fig. 6: speed factor
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for c in cycles:
+        pos, nu = arr[f"c{c:02d}_pos"], arr[f"c{c:02d}_nu"]
+        ax.plot(normalised_path_length(pos), nu, color=colour[c], lw=0.8, label=f"cycle {c}")
+    if "final_nu_c" in files:
+        ax.plot(arr["final_u"], arr["final_nu_c"], "k--", lw=1.2, label="learned nu_c")
+        pref = arr["final_nu_pref"]
+        if np.any(np.isfinite(pref)):
+            sel = (arr["final_u"] > 0.05) & (arr["final_u"] < 0.95)
+            ax.plot(arr["final_u"][sel], pref[sel], color="tab:red", lw=0.8, label="operator's preferred")
+    ax.set_xlabel("normalised path length")
+    ax.set_ylabel("speed factor nu")
+    ax.set_title("speed scaling factor (Fig. 6)")
+    ax.legend(fontsize=6, ncol=3)
+    save(fig, "fig6_speed_factor.png")
+
+    # Fig. 7: variances in the path frame
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for c in cycles:
+        u, sig = arr[f"c{c:02d}_grid_u_path"], arr[f"c{c:02d}_grid_sigma_diag"]
+        axes[0].plot(u, 1e6 * sig[:, 1], color=colour[c], lw=0.8, label=f"cycle {c}")
+        axes[1].plot(u, 1e6 * sig[:, 2], color=colour[c], lw=0.8)
+    axes[0].set_ylabel("Sigma_nn (mm^2)")
+    axes[1].set_ylabel("Sigma_bb (mm^2)")
+    axes[1].set_xlabel("normalised path length")
+    axes[0].set_title("positional variances in the Frenet-Serret frame (Fig. 7)")
+    axes[0].legend(fontsize=6, ncol=4)
+    save(fig, "fig7_variances.png")
+
+    # Fig. 8: learned gains
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    for c in cycles:
+        u, kd = arr[f"c{c:02d}_grid_u_path"], arr[f"c{c:02d}_grid_kdiag"]
+        for k, ax in enumerate(axes):
+            ax.plot(u, kd[:, k], color=colour[c], lw=0.8, label=f"cycle {c}" if k == 0 else None)
+    for k, name in enumerate(("tangent", "normal", "binormal")):
+        axes[k].set_ylabel(f"K {name} (N/m)")
+    axes[-1].set_xlabel("normalised path length")
+    axes[0].set_title("learned controller gains (Fig. 8)")
+    axes[0].legend(fontsize=6, ncol=4)
+    save(fig, "fig8_gains.png")
+
+    # deviation per cycle
+    if "intended" in files:
+        from hrc_cli.learn.metrics import deviation_along
+
+        fig, ax = plt.subplots(figsize=(7, 3.2))
+        for c in cycles:
+            gp = arr[f"c{c:02d}_grid_pos"]
+            ax.plot(arr[f"c{c:02d}_grid_u_path"], 1000 * deviation_along(gp, arr["intended"]), color=colour[c], lw=0.8,
+                    label=f"cycle {c}")
+        ax.set_xlabel("normalised path length")
+        ax.set_ylabel("learned - intended (mm)")
+        ax.set_title("distance of the learned path from the operator's intended path")
+        ax.legend(fontsize=6, ncol=4)
+        save(fig, "fig4_deviation.png")
+    return written

@@ -1,0 +1,201 @@
+"""`hrc collaborate` learning cycles on the simulation (seed 001 Sec. IV) and `hrc report` on the run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hrc_cli.drivers.sim import operator as operator_module
+from hrc_cli.io.profiles import load_profile
+from hrc_cli.learn.learner import LearningRates
+from hrc_cli.sessions import SessionArgs
+from hrc_cli.ui import Ui
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def run8(tmp_path_factory, request):
+    """The issue's default: 8 cycles on the rod scenario, projection alignment, seed 0 (one run for all tests)."""
+    from conftest import run_hrc
+
+    out = tmp_path_factory.mktemp("collab") / "rod"
+    proc = run_hrc("collaborate", "--driver", "sim", "--profile", "rod-groove", "--cycles", "8", "--align",
+                   "projection", "--seed", "0", "--json", "-o", str(out), timeout=400)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return out, json.loads(proc.stdout)
+
+
+def test_eight_cycles_meet_the_issue_bars(run8):
+    out, summary = run8
+    f = summary["final"]
+    assert summary["mode"] == "learning" and summary["cycles"] == 8
+    assert f["deviation_max_mm"] <= 2.0                      # learned path within 2 mm of the intended one
+    assert f["stiffness_ratio_ends_to_middle"] >= 3.0         # stiff in the grooves, compliant in the middle
+    assert f["speed_profile_error_max"] <= 0.10               # learned speed within 10 % over the middle 80 %
+    assert f["stops_detected"] >= 3                           # the operator stops the robot in cycles 6-8
+    per = summary["per_cycle"]
+    assert [c["cycle"] for c in per] == list(range(1, 9))
+    assert per[4]["mean_nu"] > per[0]["mean_nu"] * 1.2         # the operator sped up over cycles 1-5
+    for name in ["summary.json", "policy.json", "learning.npz"] + [f"cycle-{c:02d}.mcap" for c in range(9)]:
+        assert (out / name).is_file(), name
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk["mode"] == "learning"
+
+
+def test_policy_file_and_recordings(run8):
+    from hrc_cli.io.recording import read_recording
+    from hrc_cli.learn.policy import load_policy
+
+    out, _ = run8
+    pol = load_policy(out / "policy.json")
+    assert pol.cycles == 8 and pol.skill["task"] == "rod-cycles"
+    traj = pol.trajectory(dt=0.01)
+    assert len(traj) > 10 and traj.duration < pol.tau          # learned to go faster than the demonstration
+    rec = read_recording(out / "cycle-08.mcap")
+    for topic in ("/tcp/pose", "/tcp/wrench", "/reference/pose", "/control/state", "/learning/state",
+                  "/operator/intended_pose"):
+        assert topic in rec.topics, topic
+
+
+def test_stops_in_cycles_six_to_eight_halt_the_robot(run8):
+    """The planned stops: while the temporal learning is suspended the TCP comes to rest, then resumes."""
+    out, _ = run8
+    d = np.load(out / "learning.npz")
+    for c in (6, 7, 8):
+        speed, stopped, t = d[f"c{c:02d}_speed"], d[f"c{c:02d}_stopped"], d[f"c{c:02d}_t"]
+        mid = stopped & (t - t[0] > 1.0)
+        assert mid.any(), c
+        assert speed[mid].min() < 0.01, c
+        last = np.flatnonzero(mid)[-1]
+        assert speed[last:].max() > 0.05, c                     # moving again afterwards
+
+
+class PushAgainstTangent:
+    """Wraps the simulated operator: in the given cycles, push `force` N against the direction of motion."""
+
+    def __init__(self, base, cycles, t_on: float, duration: float, force: float = 20.0) -> None:
+        self.base, self.cycles, self.t_on, self.duration, self.force = base, cycles, t_on, duration, force
+        self.episode = -1
+        self.log: dict[int, tuple[float, float]] = {}
+
+    def reset(self, episode: int) -> None:
+        self.base.reset(episode)
+        self.episode = episode
+        self._t0 = None
+        self._dir = None
+
+    def wrench(self, t, pos, quat, lin_vel, ang_vel):
+        f, m = self.base.wrench(t, pos, quat, lin_vel, ang_vel)
+        if self.episode not in self.cycles:
+            return f, m
+        if self._t0 is None:
+            self._t0 = t
+        rel = t - self._t0
+        if self.t_on <= rel < self.t_on + self.duration:
+            if self._dir is None:
+                v = np.asarray(lin_vel, dtype=float)
+                self._dir = v / max(np.linalg.norm(v), 1e-9)
+                self.log[self.episode] = (t, t + self.duration)
+            ramp = min((rel - self.t_on) / 0.05, 1.0)
+            f = f - ramp * self.force * self._dir
+        return f, m
+
+    def ground_truth(self, t):
+        return self.base.ground_truth(t)
+
+    def __getattr__(self, name):
+        return getattr(self.base, name)
+
+
+def test_pushing_against_the_tangent_stops_and_resumes_and_is_not_learned(tmp_path, monkeypatch):
+    import hrc_cli.sessions.learning as session
+    from hrc_cli.learn import learner
+
+    pushes: list[PushAgainstTangent] = []
+    real = operator_module.operator_from_profile
+
+    def patched(profile, **kw):
+        op = PushAgainstTangent(real(profile, **kw), cycles={1, 2}, t_on=3.0, duration=1.0)
+        pushes.append(op)
+        return op
+
+    calls = []
+    real_learn = learner.learn_cycle
+
+    def spy(policy, cyc, method, rates):
+        calls.append((policy, cyc))
+        return real_learn(policy, cyc, method, rates)
+
+    monkeypatch.setattr(operator_module, "operator_from_profile", patched)
+    monkeypatch.setattr(session, "learn_cycle", spy)
+    args = SessionArgs(profile=load_profile("rod-groove"), driver="sim", out_dir=tmp_path / "push", ui=Ui(quiet=True),
+                       seed=3, cycles=2)
+    summary = session.run(args)
+    d = np.load(tmp_path / "push" / "learning.npz")
+    op = pushes[0]
+    for c in (1, 2):
+        t, speed = d[f"c{c:02d}_t"], d[f"c{c:02d}_speed"]
+        t_on, t_off = op.log[c]
+        i_on = np.searchsorted(t, t_on)
+        assert speed[i_on] > 0.05, "the robot was moving when the push began"
+        held = (t >= t_on + 0.3) & (t < t_off)
+        assert speed[held].max() < 0.01, f"cycle {c}: TCP speed {speed[held].max():.4f} m/s 0.3 s after the push"
+        after = (t > t_off) & (t < t_off + 1.5)
+        assert speed[after].max() > 0.05, f"cycle {c}: the robot did not resume"
+    assert summary["per_cycle"][0]["stops"] >= 1
+    # the speed profile is not learned from the stopped part: compare with the same cycle learned without suspension
+    policy, cyc = calls[0]
+    rates = LearningRates.from_profile(args.profile)
+    learned, diag = real_learn(policy, cyc, "projection", rates)
+    assert diag["suspended"].any()
+    no_suspend = LearningRates(**{**rates.__dict__, "stop_fraction": 0.0})
+    naive, _ = real_learn(policy, cyc, "projection", no_suspend)
+    sel = diag["suspended"]
+    before = policy.tables().nu_c[sel]
+    assert np.max(np.abs(learned.tables().nu_c[sel] - before)) < 0.1
+    assert np.min(naive.tables().nu_c[sel] - before) < -0.2      # a stop would have dragged nu_c down
+
+
+@pytest.mark.parametrize("case", ["negative-stiffness", "leaves-workspace"])
+def test_bad_profiles_are_one_line_errors(tmp_path, hrc, case):
+    body = {
+        "negative-stiffness": "[stiffness]\nk_min = -100.0\n",
+        "leaves-workspace": "[collaborate]\narch_height = 0.9\n",
+    }[case]
+    prof = tmp_path / f"{case}.toml"
+    prof.write_text(f'extends = "{Path(__file__).resolve().parents[1] / "profiles" / "rod-groove.toml"}"\n{body}')
+    proc = hrc("collaborate", "--driver", "sim", "--profile", str(prof), "--cycles", "1", "-o", str(tmp_path / "o"))
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("hrc: error:"), proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert ("k_min" in lines[0]) if case == "negative-stiffness" else ("workspace" in lines[0])
+
+
+def test_policy_of_another_skill_is_refused(tmp_path, hrc, run8):
+    out, _ = run8
+    data = json.loads((out / "policy.json").read_text())
+    data["skill"]["task"] = "curtain-wall"
+    data["skill"]["name"] = "curtain-wall-demo"
+    other = tmp_path / "other.policy.json"
+    other.write_text(json.dumps(data))
+    proc = hrc("collaborate", "--driver", "sim", "--profile", "rod-groove", "--cycles", "1", "--skill", str(other),
+               "-o", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    assert "learned for skill 'curtain-wall-demo'" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_report_on_the_run(run8, hrc, tmp_path):
+    out, _ = run8
+    figs = tmp_path / "figs"
+    proc = hrc("report", str(out), "-o", str(figs), "--json")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    res = json.loads(proc.stdout)
+    assert res["mode"] == "learning"
+    assert len(res["cycles"]) == 8
+    for name in ("fig5_positions.png", "fig6_speed_factor.png", "fig7_variances.png", "fig8_gains.png"):
+        assert (figs / name).is_file() and (figs / name).stat().st_size > 1000, name
