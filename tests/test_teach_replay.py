@@ -213,6 +213,16 @@ def test_cli_teach_json_and_input_errors(tmp_path, hrc, capsys):
     skill.write_text("{}")
     code, _, err = _main(capsys, "replay", str(skill), "--goal", "1,2")
     assert code == 2 and "--goal" in err
+    # the shipped teach recording → fit → replay through the CLI, in-process
+    fitted = tmp_path / "cw.json"
+    code, _, err = _main(capsys, "fit", str(REPO / "recordings" / "curtain-wall-teach.mcap"), "-o", str(fitted))
+    assert code == 0, err
+    code, out_text, err = _main(capsys, "replay", str(fitted), "--driver", "sim", "--goal", "1.10,-0.35,0.35",
+                                "--tau", "5", "--json")
+    assert code == 0, err
+    rep = json.loads(out_text)
+    assert rep["finished"] and rep["tracking_rms_m"] <= 0.002 and rep["final_error_m"] < 0.002
+    assert rep["tau_s"] == 5.0 and rep["goal"] == [1.10, -0.35, 0.35]
     for cmd in ("teach", "replay"):
         code, text, _ = _main(capsys, cmd, "--help")
         assert code == 0
