@@ -16,7 +16,7 @@ DriverOpt = Annotated[
 ]
 ProfileOpt = Annotated[
     str | None,
-    typer.Option("--profile", "-p", help="Profile name in profiles/ or path to a TOML file [default: default]."),
+    typer.Option("--profile", "-p", help="Profile name in profiles/ or path to a TOML file (default: default)."),
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print a machine-readable result on stdout (human output suppressed).")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="Random seed of the simulated operator and sensor noise.")]
