@@ -189,7 +189,7 @@ class ImpulseClassifier:
         if speed > p.direction_speed:
             u0, u1, u2 = v0 / speed, v1 / speed, v2 / speed
             self._dir = (u0, u1, u2)
-        elif direction is not None:
+        elif direction is not None and (direction[0] or direction[1] or direction[2]):
             u0, u1, u2 = (float(c) for c in direction)
         elif self._dir is not None:
             u0, u1, u2 = self._dir

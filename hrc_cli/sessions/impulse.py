@@ -100,6 +100,15 @@ def endpoints(args: SessionArgs, cfg: IntentConfig, dmp: Any) -> tuple[np.ndarra
     return np.asarray(start, float), np.asarray(goal, float), kind or args.driver
 
 
+def nominal_duration(args: SessionArgs, cfg: IntentConfig, scenario: str) -> float:
+    """Duration of the tau = 1 trajectory: ``[intent] duration``, or the straight-line scenarios' own."""
+    if args.driver == "sim" and scenario.startswith("intent-"):
+        from hrc_cli.drivers.sim.scenario_intent import nominal_for
+
+        return nominal_for(scenario, args.profile)
+    return cfg.duration
+
+
 class IntentDriver:
     """The classifier + stitcher as the loop's reference source (``next``) and hooks.
 
@@ -230,15 +239,17 @@ def run(args: SessionArgs) -> dict[str, Any]:
         first = arm.state()
         ImpulseClassifier.check_channels(first.wrench, first.lin_vel)  # a missing F/T channel fails here
         period = float(arm.period)
-        trajs = speed_trajectories(dmp, start_pos=start, goal_pos=goal, taus=cfg.taus, tau0=cfg.duration, dt=period)
+        nominal = nominal_duration(args, cfg, scenario)
+        trajs = speed_trajectories(dmp, start_pos=start, goal_pos=goal, taus=cfg.taus, tau0=nominal, dt=period)
         stitcher = Stitcher(trajs, blend_s=cfg.blend_s)
         reference = stitcher.arrays[CONSTANT]["pos"]
         start_quat = np.array(stitcher.point(CONSTANT, 0.0).quat)
-        max_time = cfg.duration * max(cfg.taus.values()) + 6.0
+        max_time = nominal * max(cfg.taus.values()) + 6.0
         with ui.progress("impulse runs", total=args.runs) as advance:
             for i in range(args.runs):
-                arm.begin_episode(i)  # (the sim may go home here; the operator grips at the start)
                 _approach(arm, limits, start, start_quat)
+                arm.begin_episode(i)  # the sim's operator grips the handle once the panel rests at the start
+                _approach(arm, limits, start, start_quat)  # again if the driver went home ([sim] reset_on_episode)
                 clf = ImpulseClassifier(params)
                 stitcher.reset()
                 drv = IntentDriver(clf, stitcher)
@@ -271,7 +282,7 @@ def run(args: SessionArgs) -> dict[str, Any]:
     summary = summarize(runs)
     summary.update(mode="impulse", driver=args.driver, profile=str(profile.path), seed=args.seed, scenario=scenario,
                    skill=skill_source, start=start.tolist(), goal=goal.tolist(), taus={str(k): v for k, v in cfg.taus.items()},
-                   duration_tau1_s=cfg.duration, out_dir=str(out), runs=runs)
+                   duration_tau1_s=nominal, out_dir=str(out), runs=runs)
     from hrc_cli.ui import to_json
 
     (out / "summary.json").write_text(to_json(summary))

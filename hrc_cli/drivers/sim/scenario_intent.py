@@ -71,7 +71,7 @@ class ForceStyle:
     tremor_rms: float = 0.08                         # N RMS per axis, 8-12 Hz tremor force
     wander_rms: float = 0.4                          # N RMS, slow sideways force (perpendicular)
     torque_noise_std: float = 0.02                   # N·m
-    direction_s: float = 0.3                         # s, lag of the person's sense of the direction of motion
+    direction_s: float = 0.05                        # s, lag of the person's sense of the direction of motion
 
 
 @dataclass
@@ -203,9 +203,10 @@ def line_timeline(axis: str, nominal: float, rng: np.random.Generator, style: Fo
     style = style or ForceStyle()
     change = LINES[axis][3] / 150.0
     codes = [ACCELERATE, DECELERATE]
-    # the change time is kept; the deceleration takes the rest of the nominal progress
+    # the change time is kept; the deceleration takes the rest of the nominal progress (with
+    # nominal = line_nominal(axis): LINE_DECEL_RATIO times the acceleration)
     d_acc = change
-    d_dec = max(0.5, (nominal - d_acc / TAUS[ACCELERATE]) * TAUS[DECELERATE])
+    d_dec = max(0.3, (nominal - d_acc / TAUS[ACCELERATE]) * TAUS[DECELERATE])
     durations = [d_acc, d_dec]
     rates = plan_rates(codes, durations, style, rng) or [float(np.mean(style.accel_rate)), -float(np.mean(style.decel_rate))]
     return IntentTimeline(codes, durations, rates, style=style, name=f"intent-line-{axis}")
@@ -265,9 +266,27 @@ def style_from_profile(profile: Profile) -> ForceStyle:
     )
 
 
+LINE_DECEL_RATIO = 1.2  # the deceleration lasts this many times the acceleration (the paper gives no end time)
+
+
+def line_nominal(axis: str) -> float:
+    """Duration (s) of the ``tau = 1`` trajectory of a straight move: accelerate for the paper's
+    change time at tau 0.7, then decelerate for ``LINE_DECEL_RATIO`` times as long at tau 1.3."""
+    d_acc = LINES[axis][3] / 150.0
+    return d_acc / TAUS[ACCELERATE] + LINE_DECEL_RATIO * d_acc / TAUS[DECELERATE]
+
+
+def nominal_for(kind: str, profile: Profile) -> float:
+    """Duration (s) of the ``tau = 1`` trajectory for scenario ``kind``: the line moves fix their own
+    (:func:`line_nominal`); the others use ``[intent] duration``."""
+    if kind.startswith("intent-line-") and kind[-1] in LINES:
+        return line_nominal(kind[-1])
+    return nominal_duration(profile)
+
+
 def timeline_for(kind: str, profile: Profile, rng: np.random.Generator) -> IntentTimeline:
     """The timeline of one episode of scenario ``kind``."""
-    nominal = nominal_duration(profile)
+    nominal = nominal_for(kind, profile)
     if kind == "intent-curved":
         return curved_timeline(nominal, rng, style_from_profile(profile))
     if kind.startswith("intent-line-") and kind[-1] in LINES:
