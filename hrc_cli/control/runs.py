@@ -98,28 +98,29 @@ def teach_run(
     arm = open_arm(driver, profile, **arm_options(driver, seed=seed, realtime=realtime, host=host, ft=ft))
     scenario = profile.section("scenario").str("kind", "path") if driver == "sim" else None
     meta = _metadata(profile, driver, "teach", seed, {"mode": "teach", "scenario": scenario or ""})
-    with arm:  # a fresh arm: its operator is at repetition 0 already (no begin_episode needed)
+    # the file is opened before the arm starts, so --realtime pacing starts with the loop; the arm is
+    # fresh: its operator is at repetition 0 already (no begin_episode needed)
+    with _recorder(out, meta) as rec, arm:
         gt0 = arm.ground_truth()
         hint = "stop with Ctrl+C (the recording is kept)" if gt0 is None and duration is None else ""
-        with _recorder(out, meta) as rec:
-            loop = ControlLoop(arm, limits, mode="teach", recorder=rec, record_timing=record_timing)
+        loop = ControlLoop(arm, limits, mode="teach", recorder=rec, record_timing=record_timing)
 
-            def plan_done(ctx: Any) -> bool:
-                gt = ctx.ground_truth
-                return bool(gt) and float(gt.get("done", 0.0)) >= 1.0
+        def plan_done(ctx: Any) -> bool:
+            gt = ctx.ground_truth
+            return bool(gt) and float(gt.get("done", 0.0)) >= 1.0
 
-            def report(seconds: float) -> None:
-                if progress is None:
-                    return
-                gt = arm.ground_truth()
-                if duration is not None:
-                    progress(min(seconds / duration, 1.0))
-                elif gt and "progress" in gt and math.isfinite(float(gt["progress"])):
-                    progress(min(max(float(gt["progress"]), 0.0), 1.0))
-                else:
-                    progress(seconds)
+        def report(seconds: float) -> None:
+            if progress is None:
+                return
+            gt = arm.ground_truth()
+            if duration is not None:
+                progress(min(seconds / duration, 1.0))
+            elif gt and "progress" in gt and math.isfinite(float(gt["progress"])):
+                progress(min(max(float(gt["progress"]), 0.0), 1.0))
+            else:
+                progress(seconds)
 
-            res = loop.run(duration=duration, stop_when=plan_done if gt0 is not None else None, progress=report)
+        res = loop.run(duration=duration, stop_when=plan_done if gt0 is not None else None, progress=report)
     summary = _summary(res)
     summary.update({"recording": str(out), "driver": driver, "profile": profile.name, "seed": seed})
     if hint:
@@ -175,7 +176,7 @@ def replay_run(
         profile, driver, "replay", seed,
         {"mode": "replay", "skill": str(skill_path), "start": start_pos.tolist(), "goal": goal_pos.tolist(), "tau": tau_run},
     )
-    with arm:
+    with _recorder(out, meta) as rec, arm:  # file first: --realtime pacing starts with the loop
         loop = ControlLoop(arm, limits, mode="servo", record_timing=record_timing)
         st = arm.state()
         far = float(np.linalg.norm(st.pos - start_pos)) > 5e-4 or float(qt.angle_between(st.quat, start_quat)) > 2e-3
@@ -184,18 +185,17 @@ def replay_run(
             pre = loop.run(TrajectoryReference(move), settle=0.3)
             if pre.stop_reason is not None or pre.interrupted:
                 summary = _summary(pre)
-                summary.update({"phase": "approach", "recording": None})
+                summary.update({"phase": "approach", "recording": str(out) if out is not None else None})
                 return summary
         stepper = dmp.stepper(start_pos=start_pos, goal_pos=goal_pos, start_quat=start_quat, goal_quat=goal_quat, tau=tau_run)
-        with _recorder(out, meta) as rec:
-            loop.recorder = rec
+        loop.recorder = rec
 
-            def report(seconds: float) -> None:
-                if progress is not None:
-                    progress(min(seconds / (tau_run + settle), 1.0))
+        def report(seconds: float) -> None:
+            if progress is not None:
+                progress(min(seconds / (tau_run + settle), 1.0))
 
-            res = loop.run(StepperReference(stepper), settle=settle, progress=report)
-            loop.recorder = None
+        res = loop.run(StepperReference(stepper), settle=settle, progress=report)
+        loop.recorder = None
     summary = _summary(res)
     summary.update(
         {
