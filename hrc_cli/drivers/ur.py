@@ -5,6 +5,9 @@ What ur_rtde gives: the receive interface (state) and the control interface (``s
 
 - a **handshake probe** with timeouts (:mod:`hrc_cli.drivers.ur_probe`) before any ur_rtde
   constructor, which would block forever on a server that accepts but never answers;
+- **fresh samples only**: :meth:`UrArm.state` waits (at most ``stale_after_s``, not after a
+  disconnect) for a controller timestamp newer than the last one it returned, so the loop never
+  records one packet twice when the host's and the controller's periods drift;
 - a **staleness watchdog** in :meth:`UrArm.healthy`: the getters silently return the last values
   after a disconnect, so the driver checks ``isConnected()``, that the controller timestamp keeps
   advancing (host time since the last new timestamp ≤ ``[ur].stale_after_s``), the safety mode, the
@@ -273,6 +276,8 @@ class UrArm(Arm):
         if r is None:
             raise DeviceError("UR arm not started")
         ts = float(r.getTimestamp())
+        if ts <= self._last_ts:
+            ts = self._wait_fresh(r)
         pose = np.asarray(r.getActualTCPPose(), dtype=float)
         speed = np.asarray(r.getActualTCPSpeed(), dtype=float)
         now = time.monotonic()
@@ -291,6 +296,17 @@ class UrArm(Arm):
             wrench = np.asarray(r.getActualTCPForce(), dtype=float)
         self._last_wrench = wrench
         return ArmState(t=ts, pos=pose[:3].copy(), quat=quat, lin_vel=speed[:3].copy(), ang_vel=speed[3:6].copy(), wrench=wrench)
+
+    def _wait_fresh(self, r: Any) -> float:
+        """Wait for a controller timestamp newer than the last one returned (ur_rtde keeps only the latest
+        packet), at most ``stale_after_s`` and never after a disconnect; then return what is there (a
+        repeat is judged stale by :meth:`healthy`, never passed off as new)."""
+        deadline = time.monotonic() + self.config.stale_after_s
+        ts = float(r.getTimestamp())
+        while ts <= self._last_ts and time.monotonic() < deadline and r.isConnected():
+            time.sleep(0.0002)
+            ts = float(r.getTimestamp())
+        return ts
 
     def robot_status(self) -> dict[str, Any]:
         """Robot mode, safety mode and runtime state (numbers and names)."""

@@ -91,8 +91,8 @@ class Controller:
         self.speed = [0.0] * 6
         self.force = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         self.q = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
-        self.robot_mode = 7
-        self.safety_mode = 1
+        self.robot_mode = args.robot_mode
+        self.safety_mode = args.safety_mode
         self.runtime_state = 1
         self.out_int = [0] * 48
         self.out_double = [0.0] * 48
@@ -409,6 +409,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--freeze-after-servo", type=int, default=0)
     p.add_argument("--teach-move", default="0.2,0.1,-0.05")
     p.add_argument("--teach-duration", type=float, default=1.5)
+    p.add_argument("--robot-mode", type=int, default=7, help="7 RUNNING, 5 IDLE, 3 POWER_OFF")
+    p.add_argument("--safety-mode", type=int, default=1, help="1 NORMAL, 3 PROTECTIVE_STOP")
     p.add_argument("--force-noise", type=float, default=0.05, help="N, std of the TCP force noise")
     p.add_argument("--lifetime", type=float, default=120.0, help="exit after this many seconds (safety net)")
     args = p.parse_args(argv)
