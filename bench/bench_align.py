@@ -4,12 +4,13 @@ Part 1 — accuracy, one learning cycle as in the paper's Fig. 4. A *kinematic m
 repetition (not the MuJoCo sim: the sim gives only a few repetitions per minute, see
 ``bench_collaborate.py`` for the end-to-end runs): the robot's reference is the learned path of the
 rod-groove task (the operator's nominal path); in this cycle the operator reshapes the middle of it
-(a smooth 8 mm bump) and modulates the speed, with one 1 s stop; the measured TCP lags its commanded
+(a smooth 4 mm bump, twice the scenario's per-cycle variability) and modulates the speed, with one 1 s stop; the measured TCP lags its commanded
 point along the path (tracking / friction / tangential compliance, ``lag_s`` of motion) and carries
 0.1 mm sensor noise, sampled at 500 Hz. Each method aligns the measured cycle to the reference
 phases and the average ``p_l + 0.5 (p_m - p_l)`` (Eqs. 6-7 with zeta = 0.5) is compared with the
-ideal average ``p_l + 0.5 (p_intended - p_l)`` by the distance measure (sum over 100 arc-length
-nodes of the distance, mm; hrc_cli/learn/metrics.py). Paper: same-phase 29.86, DTW 14.76,
+operator's intended path by the distance measure (sum over 100 arc-length nodes of the distance, mm;
+hrc_cli/learn/metrics.py); the column "vs ideal" compares it with the ideal average
+``p_l + 0.5 (p_intended - p_l)`` instead (the alignment error alone). Paper: same-phase 29.86, DTW 14.76,
 projection 16.03. Bar: projection within 20 % of DTW, both <= 0.67 x same-phase.
 
 Part 2 — time to align a time-warped noisy copy (3D, 0.1 mm noise) of N samples to N reference
@@ -39,7 +40,7 @@ from hrc_cli.learn.metrics import arc_length, distance_measure
 SEED = 7
 RATE = 500.0
 LAG_S = 0.25
-BUMP = 0.008
+BUMP = 0.004  # m, the operator reshapes the middle by 2 x the scenario's lateral_std
 GRID = 300
 TAU = 6.0
 ALPHA = math.log(100.0)
@@ -97,7 +98,8 @@ def accuracy() -> dict[str, float]:
     for method in ("phase", "dtw", "projection"):
         kappa = align(method, sc["ref"], sc["meas"], ref_phase=sc["ref_phase"], meas_phase=sc["meas_phase"], ref_tan=tan)
         avg = sc["ref"] + 0.5 * (sample_at(sc["meas"], kappa) - sc["ref"])
-        out[method] = distance_measure(avg, sc["ideal"])
+        out[method] = distance_measure(avg, sc["intended"])
+        out[method + "/ideal"] = distance_measure(avg, sc["ideal"])
     return out
 
 
@@ -144,10 +146,10 @@ def timing() -> list[tuple[int, float, float, float, float]]:
 def main() -> int:
     acc = accuracy()
     print(f"alignment accuracy, one learning cycle (kinematic model of the rod-groove repetition, seed {SEED})")
-    print(f"{'method':<12} {'distance measure':>17} {'paper':>8}")
+    print(f"{'method':<12} {'distance measure':>17} {'vs ideal':>9} {'paper':>8}")
     paper = {"phase": 29.86, "dtw": 14.76, "projection": 16.03}
     for m in ("phase", "dtw", "projection"):
-        print(f"{m:<12} {acc[m]:>17.2f} {paper[m]:>8.2f}")
+        print(f"{m:<12} {acc[m]:>17.2f} {acc[m + '/ideal']:>9.2f} {paper[m]:>8.2f}")
     ok_close = abs(acc["projection"] - acc["dtw"]) <= 0.2 * acc["dtw"]
     ok_better = max(acc["projection"], acc["dtw"]) <= 0.67 * acc["phase"]
     print(f"bar: projection within 20 % of DTW: {'yes' if ok_close else 'NO'} "
