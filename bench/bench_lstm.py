@@ -8,11 +8,15 @@ Prints, side by side:
   naive PyTorch way (re-run nn.LSTM on the whole strided prefix at every sample) vs one
   torch.nn.LSTMCell step.
 
-Usage: python bench/bench_lstm.py [--quick]   (--quick: 400 motions, for a smoke run)
+Usage: python bench/bench_lstm.py [--quick] [--threads N]   (--quick: 400 motions, a smoke run)
+
+The machine's load average is printed with the numbers: on a shared 2-core host torch's threads
+compete with other processes and times grow several-fold (not a property of the code).
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -29,18 +33,22 @@ PAPER = {25: "(low, mostly slot 2)", 50: "> 60 %", 75: "> 94 %", 100: "~100 %"}
 
 def main(argv: list[str]) -> int:
     quick = "--quick" in argv
+    threads = int(argv[argv.index("--threads") + 1]) if "--threads" in argv else 2
     n = 400 if quick else 1200
-    torch.set_num_threads(2)
+    torch.set_num_threads(threads)
+    print(f"load average before: {', '.join(f'{v:.1f}' for v in os.getloadavg())} on {os.cpu_count()} CPUs")
     worker = SimulatedWorker(DEFAULT_SLOTS, seed=0)
     ds = validate_dataset(from_motions(worker.dataset(n)), 4)
     rest, test = ds.split(100, seed=0)
-    params = TrainParams(threads=2, max_epochs=60 if quick else TrainParams().max_epochs)
+    params = TrainParams(threads=threads, max_epochs=60 if quick else TrainParams().max_epochs)
     t0 = time.perf_counter()
     result = train(rest, params)
     seconds = time.perf_counter() - t0
-    print(f"\nTraining the default OptiNet on {len(rest.episodes)} motions, 2 CPU threads")
-    print(f"  {'epochs':>8} {'best epoch':>11} {'time (s)':>10} {'budget (s)':>11}  stopped by")
-    print(f"  {len(result.history):>8} {result.best_epoch:>11} {seconds:>10.1f} {600:>11}  {result.stopped}")
+    print(f"\nTraining the default OptiNet on {len(rest.episodes)} motions, {threads} CPU thread(s)")
+    print(f"  {'epochs':>8} {'best epoch':>11} {'time (s)':>10} {'s/epoch':>8} {'budget (s)':>11}  stopped by")
+    print(f"  {len(result.history):>8} {result.best_epoch:>11} {seconds:>10.1f} {seconds / max(len(result.history), 1):>8.2f}"
+          f" {600:>11}  {result.stopped}")
+    print(f"  load average after training: {', '.join(f'{v:.1f}' for v in os.getloadavg())}")
 
     ev = evaluate(result.model, test, test_stride=params.test_stride)
     print(f"\nAccuracy on {ev.n} held-out simulated motions (every {params.test_stride}th sample)")

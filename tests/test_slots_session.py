@@ -56,6 +56,7 @@ def episodes(stream):
 def test_no_conflict_when_the_prediction_came_in_time(episodes):
     _, eps = episodes
     assert len(eps) == 50
+    assert not any(e["safety_stop"] for e in eps)
     early = [e for e in eps if e["available_early"]]
     assert len(early) >= 40, "the classifier should be in time in most episodes"
     assert sum(e["conflict_at_start"] for e in eps) >= 15  # the rule had work to do

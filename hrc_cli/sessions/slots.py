@@ -17,6 +17,10 @@ Choices the paper leaves open:
   between slots 2 and 3 (for a worker at 2 or 3 only one slot is neither same nor adjacent);
 - "farthest" is measured in slot index from the predicted worker slot; of equally far slots the
   one nearer to the robot's current goal wins;
+- no switch once the robot has done ``commit_progress`` (default 0.8) of its motion: the part is
+  then descending into the pocket and a sideways pull would jam it against the pocket wall (the
+  sim's protective stop); later predictions are logged (``late_predictions``) but not acted on —
+  the "last 20 %" of the issue's criterion;
 - the worker starts ``[worker] start_delay`` s (uniform in the range) after the robot;
 - an episode ends when the robot's DMP has converged (its motion plus ``settle`` s) and the worker
   has arrived.
@@ -67,6 +71,7 @@ class SlotsParams:
     min_confidence: float = 0.6
     start_delay: tuple[float, float] = (0.0, 0.3)
     settle: float = 1.0
+    commit_progress: float = 0.8
 
     @classmethod
     def from_profile(cls, profile: Profile) -> SlotsParams:
@@ -80,6 +85,7 @@ class SlotsParams:
             min_confidence=lstm.float("min_confidence", d.min_confidence, min=0.0, max=1.0),
             start_delay=(float(delay[0]), float(delay[1])),
             settle=lstm.float("settle", d.settle, min=0.0),
+            commit_progress=lstm.float("commit_progress", d.commit_progress, min=0.0, max=1.0),
         )
 
 
@@ -96,8 +102,13 @@ def _with_slot(profile: Profile, slot: int) -> Profile:
     return Profile(profile.path, data)
 
 
-def trim_demo(traj: Any, every: int = 5, still: float = 0.002) -> Any:
-    """Drop the rests before and after the motion (speed < ``still`` m/s) and keep every ``every``-th sample."""
+def trim_demo(traj: Any, every: int = 5, still: float = 0.002, approach: float = 0.0) -> Any:
+    """Drop the rests (speed < ``still`` m/s), cut the last ``approach`` m of vertical insertion, keep every ``every``-th sample.
+
+    With ``approach`` > 0 the demonstration ends where the straight descent into the pocket starts
+    (the last sample at least ``approach`` above the final height): the DMP then goes to the pose
+    above the slot, so a switch never drags the part sideways at insertion height.
+    """
     from hrc_cli.motion.trajectory import Trajectory
 
     v = np.linalg.norm(np.gradient(traj.pos, traj.t, axis=0), axis=1)
@@ -105,6 +116,10 @@ def trim_demo(traj: Any, every: int = 5, still: float = 0.002) -> Any:
     if moving.size < 2:
         raise InputError(f"{traj.meta.get('source', 'demonstration')}: the arm never moved")
     i0, i1 = max(int(moving[0]) - 1, 0), min(int(moving[-1]) + 2, len(traj))
+    if approach > 0:
+        above = np.flatnonzero(traj.pos[i0:i1, 2] >= traj.pos[i1 - 1, 2] + approach)
+        if above.size:
+            i1 = i0 + int(above[-1]) + 1
     idx = np.arange(i0, i1, every)
     if idx[-1] != i1 - 1:
         idx = np.append(idx, i1 - 1)
@@ -116,7 +131,9 @@ def record_robot_demos(profile: Profile, out_dir: Path, seed: int = 0, progress:
 
     Each is ``hrc teach --driver sim`` with the profile's ``[scenario]`` (kind ``slots``) and
     ``slot = k``: the simulated operator guides the compliant arm from the start into slot k. The
-    measured ``/tcp/pose`` is trimmed of the rests and kept at 100 Hz so the shipped files stay small.
+    measured ``/tcp/pose`` is trimmed of the rests and of the final straight descent into the pocket
+    (``[scenario] approach``, m; the DMP's goal is the pose above the slot) and kept at 100 Hz so the
+    shipped files stay small.
     """
     import tempfile
 
@@ -125,6 +142,7 @@ def record_robot_demos(profile: Profile, out_dir: Path, seed: int = 0, progress:
 
     out_dir.mkdir(parents=True, exist_ok=True)
     n = len(slots_of(profile))
+    approach = profile.section("scenario").float("approach", 0.03, min=0.0)
     paths = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(1, n + 1):
@@ -132,9 +150,9 @@ def record_robot_demos(profile: Profile, out_dir: Path, seed: int = 0, progress:
             summary = teach_run(_with_slot(profile, k), raw, driver="sim", seed=seed + k)
             if summary.get("stop_reason"):
                 raise SafetyStop(f"teaching the slot {k} demonstration stopped: {summary['stop_reason']}")
-            traj = trim_demo(read_recording(raw).trajectory("/tcp/pose"))
+            traj = trim_demo(read_recording(raw).trajectory("/tcp/pose"), approach=approach)
             path = out_dir / DEMO_NAME.format(k=k)
-            meta = {"task": "slots", "slot": str(k), "kind": "hrc teach --driver sim (scenario slots), trimmed, 100 Hz",
+            meta = {"task": "slots", "slot": str(k), "kind": "hrc teach --driver sim (scenario slots), rests and final descent trimmed, 100 Hz",
                     "profile": profile.name, "seed": str(seed + k)}
             with RecordingWriter(path, metadata=meta) as rec:
                 for i in range(len(traj)):
@@ -186,6 +204,8 @@ class EpisodeLog:
     tcp_pos: list[np.ndarray] = field(default_factory=list)
     goal_slot: list[int] = field(default_factory=list)
     worker_end: float = 0.0
+    late: list[tuple[float, int]] = field(default_factory=list)  # first (t, slot) conflict seen after commit
+    stop_reason: str | None = None
 
 
 class SwitchingReference:
@@ -253,6 +273,8 @@ def evaluate_episode(log: EpisodeLog, slots: np.ndarray, tau: float, final_hand:
         "worker_delay_s": log.delay,
         "worker_end_s": log.worker_end,
         "switches": switches,
+        "late_predictions": [{"t": t, "predicted": k} for t, k in log.late],
+        "safety_stop": log.stop_reason,
         "dt_s": dt,
         "max_speed_m_s": float(speed.max()) if speed.size else 0.0,
     }
@@ -309,6 +331,8 @@ def summarise(episodes: list[dict[str, Any]], session: SlotsSession, wall_s: flo
         "available_early": len(early),
         "conflicts_when_available_early": sum(e["conflict"] for e in early),
         "switches": len(switches),
+        "safety_stops": sum(bool(e["safety_stop"]) for e in episodes),
+        "late_predictions": sum(bool(e["late_predictions"]) for e in episodes),
         "switch_time_after_worker_start_s": [s["t"] - e["worker_delay_s"] for e in episodes for s in e["switches"]],
         "max_switch_dpos_m": max((s.get("dpos_m", 0.0) for s in switches), default=0.0),
         "max_switch_dvel_m_s": max((s.get("dvel_m_s", 0.0) for s in switches), default=0.0),
@@ -328,6 +352,7 @@ def _print(ui: Any, s: dict[str, Any]) -> None:
          for e in s["episodes"]],
     )
     ui.info(f"{s['n_episodes']} episodes: {s['conflicts_at_start']} started in conflict, {s['switches']} switches, "
+            f"{s['safety_stops']} safety stops, {s['late_predictions']} with a conflict predicted too late to switch, "
             f"{s['conflicts']} ended in the same or an adjacent slot ({s['conflicts_when_available_early']} of them "
             f"with the prediction available before the robot's last 20 %); "
             f"max jump at a switch: {1e3 * s['max_switch_dpos_m']:.2f} mm, {s['max_switch_dvel_m_s']:.4f} m/s")
@@ -392,6 +417,8 @@ class SlotsSession:
                     loop = ControlLoop(arm, limits, mode="servo")
                     out.append(self.episode(i, loop, out_dir))
                     advance()
+                    if out[-1]["safety_stop"]:
+                        break  # a protective stop needs a person to clear it: end the run here
         finally:
             arm.close()
         return out
@@ -450,6 +477,10 @@ class SlotsSession:
                 if hand["run"] < p.hold_samples or pk < p.min_confidence:
                     continue
                 log.acted.append((th, k))
+                if ref.stepper.progress >= p.commit_progress:
+                    if switch_rule(goal["slot"], k, self.n_slots) is not None and not log.late:
+                        log.late.append((t, k))  # the first conflict predicted after the commit point
+                    continue
                 new = switch_rule(goal["slot"], k, self.n_slots)
                 if new is not None:
                     ref.switch(self.dmps[new - 1], self.goals[new - 1])
@@ -469,8 +500,11 @@ class SlotsSession:
             if rec is not None:
                 rec.close()
                 loop.recorder = None
-        if res.stop_reason or res.interrupted or not log.ref_t:
+        if res.interrupted or not log.ref_t:
             raise SafetyStop(f"episode {i}: the control loop stopped: {res.stop_reason or 'interrupted'}")
+        log.stop_reason = res.stop_reason
+        if res.stop_reason and self.ui is not None:
+            self.ui.warn(f"episode {i}: safety stop: {res.stop_reason}")
         result = evaluate_episode(log, self.slots, self.tau, motion.pos[-1])
         result["reference"] = {"t": np.asarray(log.ref_t), "pos": np.asarray(log.ref_pos),
                                "goal_slot": np.asarray(log.goal_slot)} if out_dir is None else None
