@@ -104,3 +104,20 @@ def test_dataset_with_missing_label_and_nan(trained, tmp_path, hrc):
     write_episodes(tmp_path / "nan", eps, {"n_slots": 4})
     _one_line_error(hrc("intent", "eval", str(root / "m.pt"), str(tmp_path / "nan")), "is not finite")
     _one_line_error(hrc("intent", "record", "--driver", "ur", "-n", "2", "-o", str(tmp_path / "r")), "--driver ur")
+
+
+def test_collaborate_slots_and_report(trained, tmp_path, hrc):
+    root, _, _ = trained
+    run = hrc("collaborate", "--driver", "sim", "--task", "slots", "--intent", "lstm", "--model", str(root / "m.pt"),
+              "--runs", "2", "--seed", "3", "-o", str(tmp_path / "run"), "--json")
+    assert run.returncode == 0, run.stderr
+    summary = json.loads(run.stdout)
+    assert summary["mode"] == "slots" and summary["n_episodes"] == 2
+    on_disk = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert on_disk["mode"] == "slots" and len(on_disk["episodes"]) == 2
+    assert (tmp_path / "run" / "episode-001.mcap").exists()
+    rep = hrc("report", str(tmp_path / "run"), "-o", str(tmp_path / "figs"), "--json")
+    assert rep.returncode == 0, rep.stderr
+    assert json.loads(rep.stdout)["n_episodes"] == 2
+    bad = hrc("collaborate", "--driver", "sim", "--task", "slots", "--intent", "lstm", "-o", str(tmp_path / "r2"))
+    _one_line_error(bad, "needs --model")
