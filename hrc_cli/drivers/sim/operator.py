@@ -257,22 +257,24 @@ class PlannedOperator:
         Empty until the first :meth:`wrench` call when the plan is anchored to the handle's first pose
         (where the plan lies is not known before the hand touches the handle).
         """
-        if not self._anchored:
+        if not self._anchored or self._t_last is None:
             return {}
         i, w = self._index()
         plan = self.plan
         assert plan is not None
-        s_h = self._lerp1("s", i, w)
+        hp, hv, qh, wh = self._cur  # the intended pose of the last update (what the spring pulls to)
+        rate = self._rate
+        inv_len = 1.0 / max(plan.length, 1e-12)
         return {
-            "pos": np.array(self._lerp3("p", i, w)),
-            "quat": np.array(self._quat(i, w)),
-            "lin_vel": np.array(self._lerp3("v", i, w)) * self._rate,
-            "ang_vel": np.array(self._lerp3("w", i, w)) * self._rate,
-            "intention": float(self._tab["c"][min(i + (1 if w > 0.5 else 0), self._n - 1)]),
-            "progress": s_h / max(plan.length, 1e-12),
-            "robot_progress": self._progress_robot / max(plan.length, 1e-12),
+            "pos": np.array(hp),
+            "quat": np.array(qh),
+            "lin_vel": np.array((hv[0] * rate, hv[1] * rate, hv[2] * rate)),
+            "ang_vel": np.array((wh[0] * rate, wh[1] * rate, wh[2] * rate)),
+            "intention": float(self._tab["c"][i + 1 if w > 0.5 else i]),
+            "progress": self._lerp1("s", i, w) * inv_len,
+            "robot_progress": self._progress_robot * inv_len,
             "clock": self._tau,
-            "rate": self._rate,
+            "rate": rate,
             "done": float(self._tau >= plan.duration),
             "force": np.array(self._force),
             "torque": np.array(self._torque),
