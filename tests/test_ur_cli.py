@@ -197,6 +197,10 @@ def _line_skill(tmp_path: Path, duration: float = 1.5) -> Path:
     rows = ["t,x,y,z,qx,qy,qz,qw"] + [f"{a},{0.4 + 0.1 * b},-0.1,0.3,0,1,0,0" for a, b in zip(t, s, strict=True)]
     csv.write_text("\n".join(rows) + "\n")
     skill = tmp_path / "line.json"
-    res = hrc("fit", str(csv), "-o", str(skill))
-    assert res.returncode == 0, res.stderr
+    from hrc_cli.io.demo import load_demo
+    from hrc_cli.io.profiles import load_profile
+    from hrc_cli.io.skillfile import save_skill
+    from hrc_cli.motion.dmp import CartesianDMP, DmpParams
+
+    save_skill(skill, CartesianDMP.fit(load_demo(csv), DmpParams.from_profile(load_profile())))  # what `hrc fit` does
     return skill

@@ -123,11 +123,14 @@ def test_servol_targets_are_clamped_to_safety_limits(fake, profile):
 def test_teach_mode_records_the_guided_motion(fake, profile):
     arm = open_arm("ur", profile, host=fake.host)
     limits = SafetyLimits.from_profile(profile)
+    forces = []
     with arm:
-        loop = ControlLoop(arm, limits, mode="teach")
+        loop = ControlLoop(arm, limits, mode="teach", after_step=[lambda ctx: forces.append(ctx.state.wrench[:3])])
         res = loop.run(None, duration=1.8)
         st = arm.state()
     assert res.stop_reason is None, res.stop_reason
+    # no --ft: the wrench is the robot's own TCP force (the fake's hand pushes 8 N along the motion)
+    assert np.max(np.linalg.norm(forces, axis=1)) == pytest.approx(8.0, abs=0.5)
     names = fake.names()
     assert "TEACH_MODE" in names and "SERVOL" not in names
     assert names[-2:] == ["END_TEACH_MODE", "STOP_SCRIPT"]
@@ -234,3 +237,15 @@ def test_missing_host_is_input_error(profile):
 
     with pytest.raises(InputError):
         open_arm("ur", load_profile("default"))
+
+
+def test_force_above_max_force_stops_teach_and_ends_freedrive(fake, tmp_path):
+    p = tmp_path / "weak.toml"
+    p.write_text('extends = "ur5e"\n[safety]\nmax_force = 5.0\nwatchdog_s = 1.0\nstale_periods = 60\n[ur]\nstale_after_s = 0.5\n')
+    profile = load_profile(p)
+    arm = open_arm("ur", profile, host=fake.host)
+    with arm:
+        res = ControlLoop(arm, SafetyLimits.from_profile(profile), mode="teach").run(None, duration=3.0)
+    assert res.stop_reason is not None and "force limit" in res.stop_reason
+    assert res.duration < 1.5
+    assert fake.names()[-2:] == ["END_TEACH_MODE", "STOP_SCRIPT"]
