@@ -405,11 +405,12 @@ class _ForceNoise:
 def follow_direction(u: tuple[float, float, float], lin_vel: Any, dt: float, time_constant: float
                      ) -> tuple[float, float, float]:
     """The person's sense of the direction of motion: ``u`` turned towards v/|v| with a first-order lag
-    (``time_constant`` s); held while the panel is slower than 1 mm/s. Pushing along the instantaneous
+    (``time_constant`` s); held while the panel is slower than 5 mm/s (the sim's velocity noise
+    would make it jitter). Pushing along the instantaneous
     velocity instead makes a 'follower force' that excites the arm's servo (a 10 Hz limit cycle)."""
     vx, vy, vz = (float(v) for v in lin_vel)
     sp = math.sqrt(vx * vx + vy * vy + vz * vz)
-    if sp <= 0.001 or dt <= 0.0:
+    if sp <= 0.005 or dt <= 0.0:
         return u
     a = min(1.0, dt / max(time_constant, 1e-9))
     x, y, z = u[0] + a * (vx / sp - u[0]), u[1] + a * (vy / sp - u[1]), u[2] + a * (vz / sp - u[2])
