@@ -227,3 +227,13 @@ def test_cli_teach_json_and_input_errors(tmp_path, hrc, capsys):
         code, text, _ = _main(capsys, cmd, "--help")
         assert code == 0
         assert "Example:" in text and "--json" in text and "--driver" in text and "--profile" in text
+
+
+@pytest.mark.parametrize(("name", "profile"), [("curtain-wall-teach", "default"), ("rod-teach", "rod-groove")])
+def test_shipped_teach_recordings_come_from_hrc_teach(name, profile):
+    rec = read_recording(REPO / "recordings" / f"{name}.mcap")
+    assert not rec.recovered and set(TOPICS) <= set(rec.topics())
+    assert rec.metadata["command"] == "teach" and rec.metadata["driver"] == "sim"
+    assert rec.metadata["profile"] == profile and rec.metadata["seed"] == "0"
+    pose = rec.stream("/tcp/pose")
+    assert pose.duration > 4.0 and np.all(np.diff(pose.t) > 0)
