@@ -48,7 +48,7 @@ def check(
             ["quantity", "value"],
             [
                 ["robot mode", ur["robot_mode_name"]], ["safety mode", ur["safety_mode_name"]],
-                ["remote control", ur["remote_control"]], ["RTDE rate (Hz)", ur["rate_hz"]],
+                ["remote control", "n/a (CB3)" if ur["remote_control"] is None else ur["remote_control"]], ["RTDE rate (Hz)", ur["rate_hz"]],
                 ["controller rate (Hz)", ur["controller_rate_hz"]], ["gaps (#)", ur["gaps"]],
                 ["max dt (ms)", ur["max_dt_ms"]], ["handshake rtt (ms)", ur["handshake_rtt_ms"]],
                 ["TCP position (m)", _fmt(ur["tcp_pos_m"])], ["TCP force mean (N)", _fmt(ur["tcp_force_mean_n"])],

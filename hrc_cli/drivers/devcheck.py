@@ -93,17 +93,9 @@ def check_ft(spec: str, profile: Profile, seconds: float = 1.0) -> dict[str, Any
     sensor = open_sensor(spec, profile)
     sensor.start()
     try:
-        samples, last_key = [], None
-        deadline = time.monotonic() + seconds
         n0 = sensor.health.samples
         t0 = time.monotonic()
-        while time.monotonic() < deadline:
-            s = sensor.latest()
-            key = (s.t, s.seq) if s is not None else None
-            if s is not None and key != last_key:
-                samples.append(s.wrench)
-                last_key = key
-            time.sleep(0.0005)
+        w = sensor.collect(seconds)
         elapsed = time.monotonic() - t0
         h = sensor.health
         info = dict(sensor.info)
@@ -111,7 +103,6 @@ def check_ft(spec: str, profile: Profile, seconds: float = 1.0) -> dict[str, Any
         sensor.close()
     nominal = sensor.protocol.rate_hz
     rate = (h.samples - n0) / elapsed if elapsed > 0 else 0.0
-    w = np.asarray(samples)
     out: dict[str, Any] = {
         "sensor": spec, "kind": sensor.protocol.kind, "port": sensor.url, "model": info.get("model"),
         "nominal_rate_hz": nominal, "rate_hz": rate, "samples": h.samples, "gaps": h.gaps, "bad_frames": h.bad_frames,

@@ -223,20 +223,25 @@ class FtReader(WrenchSensor):
                 self._new.wait(left)
             return True
 
-    def zero(self, duration_s: float = 0.2) -> np.ndarray:
-        """Average the raw readings over ``duration_s`` and subtract them from now on (bias)."""
+    def collect(self, duration_s: float) -> np.ndarray:
+        """Every good raw frame (bias not removed) that arrives in the next ``duration_s`` s, (N, 6)."""
         with self._lock:
             self._collect = []
         time.sleep(duration_s)
         with self._lock:
             got, self._collect = self._collect or [], None
+        return np.array(got).reshape(-1, 6)
+
+    def zero(self, duration_s: float = 0.2) -> np.ndarray:
+        """Average the raw readings over ``duration_s`` and subtract them from now on (bias)."""
+        got = self.collect(duration_s)
         need = max(1, int(0.25 * duration_s * self.protocol.rate_hz))
         if len(got) < need:
             raise DeviceError(
                 f"{self.protocol.kind} F/T sensor on {self.url}: only {len(got)} samples in {duration_s:g} s while zeroing",
                 hint="the sensor stalls; check cable and power",
             )
-        bias = np.mean(np.array(got), axis=0)
+        bias = got.mean(axis=0)
         with self._lock:
             self._bias = bias
         return bias.copy()
