@@ -171,7 +171,8 @@ def test_following_operator_is_a_light_touch(tmp_path):
         f, _ = op.wrench(k * 0.001, pos, np.array([1.0, 0, 0, 0]), np.array([0.2, 0, 0]), np.zeros(3))
         assert np.linalg.norm(f) <= op.p.follow_max_force + 1e-9
     assert f[0] < 0.0  # a slight drag
-    assert np.linalg.norm(op.ground_truth(3.0)["pos"] - pos) < 0.05
+    gt = op.ground_truth(3.0)
+    assert np.linalg.norm(gt["hand_pos"] - pos) < 0.05 and "pos" not in gt and "intention" not in gt
 
 
 def test_scenario_registry_and_profile_errors(tmp_path):

@@ -34,7 +34,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from hrc_cli.drivers.sim.plan import STOP, Plan
+from hrc_cli.drivers.sim.plan import Plan
 from hrc_cli.drivers.sim.scenarios import episode_rng, make_plan, scenario_kind
 from hrc_cli.io.profiles import Profile
 from hrc_cli.motion import quaternion as qt
@@ -395,7 +395,6 @@ class FollowingOperator:
         self._tremor = _Tremor(self.p.tremor_amp, self.p.tremor_band, episode_rng(self.seed, episode + 1_000_003))
         self._h: list[float] | None = None
         self._hv = [0.0, 0.0, 0.0]
-        self._quat_in: np.ndarray | None = None
         self._t_last: float | None = None
         self._force = (0.0, 0.0, 0.0)
 
@@ -404,7 +403,6 @@ class FollowingOperator:
     ) -> tuple[np.ndarray, np.ndarray]:
         p = self.p
         px, py, pz = pos.tolist() if isinstance(pos, np.ndarray) else pos
-        self._quat_in = quat
         t = float(t)
         h = self._h
         if h is None or self._t_last is None:
@@ -427,14 +425,10 @@ class FollowingOperator:
         return np.array(self._force), np.zeros(3)
 
     def ground_truth(self, t: float) -> dict[str, np.ndarray | float]:
-        h = self._h or [0.0, 0.0, 0.0]
+        """Only the applied wrench and the hand's lag point (``hand_pos``): a passive hand has no plan,
+        so no intended pose or intention is reported (nothing to score against)."""
         return {
-            "pos": np.array(h),
-            "quat": np.array(self._quat_in if self._quat_in is not None else qt.IDENTITY, dtype=float),
-            "lin_vel": np.array(self._hv),
-            "ang_vel": np.zeros(3),
-            "intention": float(STOP if math.sqrt(sum(v * v for v in self._hv)) < 1e-3 else 0),
-            "progress": float("nan"),
+            "hand_pos": np.array(self._h or (0.0, 0.0, 0.0)),
             "done": 0.0,
             "force": np.array(self._force),
             "torque": np.zeros(3),
