@@ -62,6 +62,7 @@ def test_report_of_the_run_and_of_its_recording(run_dir, tmp_path):
     sec = json.loads(proc.stdout)["sections"]["intention timeline"]
     assert sec["samples"] > 1000 and sec["rejected"] == 0
     assert sec["agreement_with_recorded_truth"] > 0.7
+    assert sec["agreement_with_recorded_estimate"] > 0.99   # offline == what the loop estimated
     assert (tmp_path / "run-00-intention.png").exists()
 
 

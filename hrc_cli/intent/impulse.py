@@ -250,9 +250,12 @@ class _Row:
 
 
 def classify_series(
-    t: np.ndarray, wrench: np.ndarray, lin_vel: np.ndarray, params: ImpulseParams | None = None
+    t: np.ndarray, wrench: np.ndarray, lin_vel: np.ndarray, params: ImpulseParams | None = None,
+    direction: np.ndarray | None = None,
 ) -> dict[str, np.ndarray | dict[str, int]]:
     """Offline: run the streaming classifier over arrays (N,), (N, 6), (N, 3).
+
+    ``direction`` (N, 3), optional: the path tangent per sample (used while the arm is slow).
 
     Returns arrays ``t, intention, raw, phase`` (index into :data:`PHASES`), ``valid``, ``force``,
     ``impulse``, ``speed`` and the ``counters`` dict.
@@ -276,8 +279,9 @@ def classify_series(
     impulse = np.full(n, np.nan)
     speed = np.full(n, np.nan)
     wl, vl, tl = w.tolist(), v.tolist(), t.tolist()
+    dl = np.asarray(direction, float).reshape(n, 3).tolist() if direction is not None else [None] * n
     for i in range(n):
-        e = clf.update(_Row(tl[i], wl[i], vl[i]))
+        e = clf.update(_Row(tl[i], wl[i], vl[i]), direction=dl[i])
         code[i], raw[i], phase[i], valid[i] = e.code, e.raw, PHASE_CODE[e.phase], e.valid
         force[i], impulse[i], speed[i] = e.force, e.impulse, e.speed
     return {"t": t, "intention": code, "raw": raw, "phase": phase, "valid": valid, "force": force,
@@ -289,11 +293,13 @@ def _resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray) -> np.nd
 
 
 def classify_recording(recording: Any, params: ImpulseParams | None = None,
-                       wrench_topic: str = "/tcp/wrench", twist_topic: str = "/tcp/twist") -> dict[str, Any]:
+                       wrench_topic: str = "/tcp/wrench", twist_topic: str = "/tcp/twist",
+                       reference_topic: str = "/reference/pose") -> dict[str, Any]:
     """Offline: infer the intention timeline of a recording (``hrc_cli.io.recording.Recording``).
 
-    Uses the wrench topic's time base; the TCP velocity is interpolated onto it. Fails before
-    classifying anything if either topic is missing.
+    Uses the wrench topic's time base; the TCP velocity is interpolated onto it; where the recording
+    has a reference path, its tangent stands in for v/|v| at low speed (as in the loop). Fails before
+    classifying anything if the wrench or twist topic is missing.
     """
     streams = getattr(recording, "streams", None) or {}
     for topic, what in ((wrench_topic, "F/T"), (twist_topic, "TCP velocity")):
@@ -309,7 +315,29 @@ def classify_recording(recording: Any, params: ImpulseParams | None = None,
     if t.size == 0 or tv.size == 0:
         raise InputError(f"the recording's {wrench_topic} or {twist_topic} topic is empty")
     vel = _resample(tv, lin, t) if (tv.size != t.size or not np.allclose(tv, t)) else lin
-    return classify_series(t, wrench, vel, params)
+    direction = None
+    if reference_topic in streams and len(streams[reference_topic].t) > 1:
+        ref = streams[reference_topic]
+        direction = path_tangents(_resample(np.asarray(ref.t, float), np.asarray(ref.pos, float).reshape(-1, 3), t))
+    return classify_series(t, wrench, vel, params, direction=direction)
+
+
+def path_tangents(pos: np.ndarray, lookahead: float = 0.001) -> np.ndarray:
+    """Unit direction from each point of a path (N, 3) to the first one ``lookahead`` m further on
+    (from the one that far back near the end); zero where the path does not move."""
+    pos = np.asarray(pos, float)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
+    n = len(pos)
+    ahead = np.minimum(np.searchsorted(arc, arc + lookahead), n - 1)
+    back = np.maximum(np.searchsorted(arc, arc - lookahead) - 1, 0)
+    d = pos[ahead] - pos
+    short = np.linalg.norm(d, axis=1) < 0.5 * lookahead
+    d[short] = (pos - pos[back])[short]
+    norm = np.linalg.norm(d, axis=1)
+    out = np.zeros_like(d)
+    ok = norm > 1e-12
+    out[ok] = d[ok] / norm[ok, None]
+    return out
 
 
 def _field(stream: Any, *names: str) -> Any:

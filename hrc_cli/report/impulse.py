@@ -179,8 +179,15 @@ def recording_section(rec: Any, *, ui: Ui, out_dir: Path | None, options: Mappin
         "samples": int(t.size), "changes": changes, "time_share": share, **out["counters"],
         "phases": {name: int(np.sum(out["phase"] == i)) for i, name in enumerate(PHASES)},
     }
-    if truth is not None:
+    if truth is not None:  # every sample, the reaction time after each change included
         result["agreement_with_recorded_truth"] = float(np.mean(truth == code))
+    if "/intent/estimate" in streams:  # what the loop estimated while recording (same classifier)
+        s = streams["/intent/estimate"]
+        try:
+            online = np.round(np.interp(t, s.t, s.column("intention")))
+            result["agreement_with_recorded_estimate"] = float(np.mean(online == code))
+        except (KeyError, ValueError):
+            pass
     ui.table(f"intention timeline inferred from {getattr(rec, 'path', 'recording')}",
              ["intention", "time share (%)"], [[k, v * 100] for k, v in share.items()])
     ui.info(f"{changes} changes of intention; {out['counters']['rejected']} samples rejected (NaN/saturated)")
