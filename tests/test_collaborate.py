@@ -58,7 +58,7 @@ def test_policy_file_and_recordings(run8):
     rec = read_recording(out / "cycle-08.mcap")
     for topic in ("/tcp/pose", "/tcp/wrench", "/reference/pose", "/control/state", "/learning/state",
                   "/operator/intended_pose"):
-        assert topic in rec.topics, topic
+        assert topic in rec.topics(), topic
 
 
 def test_stops_in_cycles_six_to_eight_halt_the_robot(run8):
@@ -75,9 +75,11 @@ def test_stops_in_cycles_six_to_eight_halt_the_robot(run8):
 
 
 class PushAgainstTangent:
-    """Wraps the simulated operator: in the given cycles, push `force` N against the direction of motion."""
+    """Wraps the simulated operator: in the given cycles the person stops their hand where it is and pushes
+    `force` N against the direction of motion for `duration` s (a spring-damper holding the hand there
+    plus the push), then goes on with their plan from where they paused it (their clock is paused)."""
 
-    def __init__(self, base, cycles, t_on: float, duration: float, force: float = 20.0) -> None:
+    def __init__(self, base, cycles, t_on: float, duration: float, force: float = 12.0) -> None:
         self.base, self.cycles, self.t_on, self.duration, self.force = base, cycles, t_on, duration, force
         self.episode = -1
         self.log: dict[int, tuple[float, float]] = {}
@@ -89,20 +91,24 @@ class PushAgainstTangent:
         self._dir = None
 
     def wrench(self, t, pos, quat, lin_vel, ang_vel):
-        f, m = self.base.wrench(t, pos, quat, lin_vel, ang_vel)
         if self.episode not in self.cycles:
-            return f, m
+            return self.base.wrench(t, pos, quat, lin_vel, ang_vel)
         if self._t0 is None:
             self._t0 = t
         rel = t - self._t0
-        if self.t_on <= rel < self.t_on + self.duration:
+        pushing = self.t_on <= rel < self.t_on + self.duration
+        if not pushing:
+            paused = self.duration if rel >= self.t_on + self.duration else 0.0
+            return self.base.wrench(t - paused, pos, quat, lin_vel, ang_vel)
+        if pushing:
             if self._dir is None:
                 v = np.asarray(lin_vel, dtype=float)
                 self._dir = v / max(np.linalg.norm(v), 1e-9)
+                self._hold = np.asarray(pos, dtype=float).copy()
                 self.log[self.episode] = (t, t + self.duration)
             ramp = min((rel - self.t_on) / 0.05, 1.0)
-            f = f - ramp * self.force * self._dir
-        return f, m
+            f = 500.0 * (self._hold - pos) - 40.0 * np.asarray(lin_vel) - ramp * self.force * self._dir
+        return f, np.zeros(3)
 
     def ground_truth(self, t):
         return self.base.ground_truth(t)
@@ -156,8 +162,11 @@ def test_pushing_against_the_tangent_stops_and_resumes_and_is_not_learned(tmp_pa
     naive, _ = real_learn(policy, cyc, "projection", no_suspend)
     sel = diag["suspended"]
     before = policy.tables().nu_c[sel]
-    assert np.max(np.abs(learned.tables().nu_c[sel] - before)) < 0.1
-    assert np.min(naive.tables().nu_c[sel] - before) < -0.2      # a stop would have dragged nu_c down
+    kept = float(np.max(np.abs(learned.tables().nu_c[sel] - before)))
+    dragged = float(np.min(naive.tables().nu_c[sel] - before))
+    print(f"suspended phases: |change of nu_c| <= {kept:.3f}; without suspension down to {dragged:.3f}")
+    assert kept < 0.04
+    assert dragged < -0.07 and abs(dragged) > 2.5 * kept      # a stop would have dragged nu_c down
 
 
 @pytest.mark.parametrize("case", ["negative-stiffness", "leaves-workspace"])
