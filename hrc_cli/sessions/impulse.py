@@ -181,7 +181,8 @@ def _approach(arm: Any, limits: Any, pos: np.ndarray, quat: np.ndarray) -> None:
     move = min_jerk_move(st.pos, st.quat, pos, quat, speed=0.1, dt=arm.period)
     res = ControlLoop(arm, limits, mode="servo", record_ground_truth=False).run(TrajectoryReference(move), settle=0.3)
     if res.stop_reason:
-        raise HrcError(f"approach to the start stopped: {res.stop_reason}")
+        raise HrcError(f"approach to the start {np.round(pos, 4).tolist()} m stopped: {res.stop_reason}",
+                       hint="a straight move from where the arm is; check [intent] start or use --profile curtain-wall-intent")
 
 
 def score_run(data: dict[str, np.ndarray], reference: np.ndarray, settle_s: float, end: float) -> dict[str, Any]:
@@ -218,6 +219,10 @@ def run(args: SessionArgs) -> dict[str, Any]:
     from hrc_cli.report.impulse import run_figures
 
     profile, ui = args.profile, args.ui
+    if not profile.has("intent"):
+        from rich.markup import escape
+
+        ui.warn(escape(f"{profile.path} has no [intent] table: paper defaults (see profiles/curtain-wall-intent.toml)"))
     params = ImpulseParams.from_profile(profile)
     cfg = IntentConfig.from_profile(profile)
     dmp, skill_source = load_dmp(args)
