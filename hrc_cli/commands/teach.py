@@ -44,19 +44,20 @@ def teach(
     ui = Ui(json_mode=json_out)
     prof = load_profile(profile)
     ui.info(f"teach: {driver} arm, profile {prof.name}, seed {seed} → {out}")
-    with ui.progress("teaching", total=100) as advance:
+    known = driver == "sim" or duration is not None  # else: until Ctrl+C, the bar counts seconds
+    with ui.progress("teaching (%)" if known else "teaching (s)", total=100 if known else None) as advance:
         done = [0.0]
 
         def progress(value: float) -> None:
-            pct = value * 100.0 if value <= 1.0 else done[0]
-            if pct > done[0]:
-                advance(pct - done[0])
-                done[0] = pct
+            now = value * 100.0 if known else float(int(value))  # percent, or whole seconds
+            if now > done[0]:
+                advance(now - done[0])
+                done[0] = now
 
         summary = teach_run(
             prof, out, driver=driver, seed=seed, realtime=realtime, duration=duration, host=host, ft=ft, progress=progress, record_timing=record_timing
         )
-        if done[0] < 100.0 and summary["stop_reason"] is None and not summary["interrupted"]:
+        if known and done[0] < 100.0 and summary["stop_reason"] is None and not summary["interrupted"]:
             advance(100.0 - done[0])
     st = summary["step_time_us"]
     ui.table(
