@@ -193,4 +193,92 @@ class FtEmulator(threading.Thread):
         self.stop()
 
 
-__all__ = ["FtEmulator", "default_wrench"]
+
+
+
+class AtiEmulator(threading.Thread):
+    """ATI Net F/T on a loopback UDP socket: RDT requests in, 36-byte records out, paced at ``rate_hz``.
+
+    Faults per record index: ``drop`` (never sent: an rdt_sequence gap), ``bad_size`` (a 35-byte
+    datagram), ``status`` (status word 0x8000_0000: an error record), ``stall`` (``stall_s`` silence).
+    """
+
+    def __init__(self, *, rate_hz: float = 1000.0, faults: dict[int, str] | None = None, stall_s: float = 0.3,
+                 cpf: float = 1_000_000.0, cpt: float = 1_000_000.0, wrench: Callable[[int], np.ndarray] = default_wrench,
+                 mute: bool = False) -> None:
+        super().__init__(daemon=True, name="emu-ati")
+        from hrc_cli.drivers.ft import ati
+
+        self.ati = ati
+        self.rate_hz, self.faults, self.stall_s, self.cpf, self.cpt = rate_hz, faults or {}, stall_s, cpf, cpt
+        self.wrench, self.mute = wrench, mute
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.01)
+        self.port = f"udp://127.0.0.1:{self.sock.getsockname()[1]}"
+        self.kind = "ati"
+        self.commands: list[int] = []
+        self.sent: list[tuple[int, int, np.ndarray, str]] = []
+        self._client = None
+        self._streaming = False
+        self._halt = threading.Event()
+
+    def _poll(self, timeout: float) -> None:
+        self.sock.settimeout(max(timeout, 1e-4))
+        try:
+            data, addr = self.sock.recvfrom(64)
+        except (TimeoutError, OSError):
+            return
+        req = self.ati.parse_request(data)
+        if req is None:
+            return
+        self.commands.append(req[0])
+        if self.mute:
+            return
+        if req[0] == self.ati.CMD_STREAM:
+            self._client, self._streaming = addr, True
+        elif req[0] == self.ati.CMD_STOP:
+            self._streaming = False
+
+    def run(self) -> None:
+        i = 0
+        nxt = time.monotonic()
+        while not self._halt.is_set():
+            if not self._streaming:
+                self._poll(0.01)
+                nxt = time.monotonic()
+                continue
+            self._poll(nxt - time.monotonic())
+            if time.monotonic() < nxt or not self._streaming:
+                continue
+            fault = self.faults.get(i, "")
+            w = self.wrench(i)
+            if fault == "stall":
+                end = time.monotonic() + self.stall_s
+                while time.monotonic() < end and not self._halt.is_set():
+                    self._poll(end - time.monotonic())
+                nxt = time.monotonic()
+            elif fault != "drop":
+                rec = self.ati.encode_record(i, i, 0x80000000 if fault == "status" else 0, w, self.cpf, self.cpt)
+                with contextlib.suppress(OSError):
+                    self.sock.sendto(rec[:35] if fault == "bad_size" else rec, self._client)
+            self.sent.append((i, i, w, fault))
+            i += 1
+            nxt += 1.0 / self.rate_hz
+            if nxt < time.monotonic() - 0.05:
+                nxt = time.monotonic()
+
+    def good_sent(self) -> list[tuple[int, np.ndarray]]:
+        return [(i, w) for i, _, w, f in list(self.sent) if f == ""]
+
+    def stop(self) -> None:
+        self._halt.set()
+        self.join(timeout=2.0)
+        self.sock.close()
+
+    def __enter__(self) -> AtiEmulator:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

@@ -1,19 +1,20 @@
-"""Serial 6-axis F/T sensors: Robotiq FT 300 (Modbus RTU stream) and SRI M8128 (AT commands).
+"""6-axis F/T sensors: Robotiq FT 300 (Modbus RTU stream), SRI M8128 (AT commands), ATI Net F/T (UDP).
 
 ``open_sensor("robotiq:/dev/ttyUSB0", profile)`` builds (does not start) a :class:`FtReader`. The port
-is any pyserial URL (``/dev/ttyUSB0``, a pty path, ``socket://host:port``, ``loop://``); a bare port
+is any pyserial URL (``/dev/ttyUSB0``, a pty path, ``socket://host:port``, ``loop://``), for ATI
+``udp://host[:49152]`` or a bare host; a bare port
 takes its kind from the profile's ``[ft_device].kind``. Settings live in ``[ft_device]`` (distinct from
 the model's ``[ft]`` noise keys).
 """
 
 from __future__ import annotations
 
-from hrc_cli.drivers.ft.protocols import RobotiqProtocol, SriProtocol
+from hrc_cli.drivers.ft.protocols import AtiProtocol, RobotiqProtocol, SriProtocol
 from hrc_cli.drivers.ft.reader import FtReader, ReaderConfig
 from hrc_cli.errors import InputError
 from hrc_cli.io.profiles import Profile
 
-KINDS = ("robotiq", "sri")
+KINDS = ("robotiq", "sri", "ati")
 
 __all__ = ["KINDS", "FtReader", "ReaderConfig", "open_sensor", "parse_spec"]
 
@@ -41,6 +42,15 @@ def open_sensor(spec: str, profile: Profile) -> FtReader:
         stale_after_s=sec.float("stale_after_s", 0.05, min=0.001),
         first_sample_timeout_s=sec.float("first_sample_timeout_s", 1.0, min=0.01),
     )
+    if kind == "ati":
+        from hrc_cli.drivers.ft.ati import UdpPort
+
+        protocol = AtiProtocol(
+            rate_hz=sec.float("ati_rate_hz", 1000.0, min=1.0, max=10000.0),
+            counts_per_force=sec.float("ati_counts_per_force", 1_000_000.0, min=1.0),
+            counts_per_torque=sec.float("ati_counts_per_torque", 1_000_000.0, min=1.0),
+        )
+        return FtReader(port, protocol, config, open_port=lambda url, **_: UdpPort(url))
     if kind == "robotiq":
         protocol = RobotiqProtocol(stop_wait_s=sec.float("robotiq_stop_wait_s", 0.5, min=0.0, max=5.0))
     else:

@@ -6,7 +6,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from hrc_cli.drivers.ft import robotiq, sri
+from hrc_cli.drivers.ft import ati, robotiq, sri
 from hrc_cli.drivers.ft.framing import StreamDecoder
 from hrc_cli.drivers.ft.reader import Port
 from hrc_cli.errors import DeviceError
@@ -76,3 +76,28 @@ class SriProtocol:
 
     def stop_stream(self, port: Port) -> None:
         port.write(sri.STOP_STREAM)
+
+
+@dataclass
+class AtiProtocol:
+    """ATI Net F/T: RDT request 0x0002 (unlimited samples) over UDP; 0x0000 stops."""
+
+    rate_hz: float = 1000.0
+    counts_per_force: float = 1_000_000.0
+    counts_per_torque: float = 1_000_000.0
+    kind: str = "ati"
+    baud: int = 0
+    has_seq: bool = True
+    hint: str = "check the address (udp://HOST:49152), the network, and that the box is powered"
+
+    def decoder(self) -> ati.AtiDecoder:
+        return ati.AtiDecoder(self.counts_per_force, self.counts_per_torque)
+
+    def start_stream(self, port: Port, url: str) -> dict[str, Any]:
+        port.write(ati.request(ati.CMD_STOP))
+        port.reset_input_buffer()
+        port.write(ati.request(ati.CMD_STREAM, 0))
+        return {"model": "ATI Net F/T (RDT/UDP)", "rate_hz": self.rate_hz}
+
+    def stop_stream(self, port: Port) -> None:
+        port.write(ati.request(ati.CMD_STOP))

@@ -111,7 +111,8 @@ class FtReader(WrenchSensor):
             raise DeviceError(
                 f"{self.protocol.kind} F/T sensor on {self.url}: no valid frame within "
                 f"{self.config.first_sample_timeout_s:g} s",
-                hint=f"check power, cable and that the port runs at {self.protocol.baud} baud",
+                hint=getattr(self.protocol, "hint", None)
+                or f"check power, cable and that the port runs at {self.protocol.baud} baud",
             )
 
     def _open(self) -> Port:
