@@ -74,7 +74,6 @@ def test_ati_over_udp_with_faults():
 
 
 def test_ati_no_answer_is_a_clear_error():
-    with AtiEmulator(mute=True) as emu:
-        with pytest.raises(DeviceError) as err:
-            open_sensor(f"ati:{emu.port}", load_profile()).start()
+    with AtiEmulator(mute=True) as emu, pytest.raises(DeviceError) as err:
+        open_sensor(f"ati:{emu.port}", load_profile()).start()
     assert "no valid frame" in str(err.value) and "49152" in str(err.value)
