@@ -223,6 +223,12 @@ def test_cli_teach_json_and_input_errors(tmp_path, hrc, capsys):
     rep = json.loads(out_text)
     assert rep["finished"] and rep["tracking_rms_m"] <= 0.002 and rep["final_error_m"] < 0.002
     assert rep["tau_s"] == 5.0 and rep["goal"] == [1.10, -0.35, 0.35]
+    # a goal out of reach: the tracking limit stops the arm, exit 1, the recording is kept
+    stopped = tmp_path / "stopped.mcap"
+    code, _, err = _main(capsys, "replay", str(fitted), "--goal", "2.5,-0.35,0.35", "--tau", "3", "-o", str(stopped))
+    assert code == 1 and "safety stop" in err and "recording kept" in err
+    kept = read_recording(stopped)
+    assert not kept.recovered and len(kept.stream("/tcp/pose")) > 10
     for cmd in ("teach", "replay"):
         code, text, _ = _main(capsys, cmd, "--help")
         assert code == 0
