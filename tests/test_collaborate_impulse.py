@@ -142,8 +142,7 @@ def test_nobody_pushing_the_arm_stays_at_the_start():
 
 
 def test_summarize_averages_runs():
-    runs = [SimpleNamespace(**{}) for _ in range(0)]
-    assert summarize(runs)["n_runs"] == 0
+    assert summarize([])["n_runs"] == 0
     r = {"segments": 18, "segments_recognised": 18, "sample_accuracy": 1.0, "detection_delay_mean_s": 0.08,
          "standstill_false_accel": 0, "hausdorff_m": 2e-4, "classifier_us_p50": 10.0, "rejected": {"rejected": 2},
          "finished": True}

@@ -16,7 +16,6 @@ from the executed TCP path to the generalised (tau = 1.0) trajectory. Writes ``r
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass
@@ -331,10 +330,3 @@ def print_summary(ui: Any, s: dict[str, Any]) -> None:
     ui.info(f"{s['n_runs']} runs: segment accuracy {s['segment_accuracy'] * 100:.1f} %, "
             f"mean Hausdorff {s['hausdorff_mean_m'] * 1e3:.3f} mm, mean delay {s['detection_delay_mean_s'] * 1e3:.0f} ms "
             f"→ {s['out_dir']}/summary.json")
-
-
-def load_summary(path: Path) -> dict[str, Any]:
-    try:
-        return json.loads((path / "summary.json").read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}/summary.json: cannot read: {exc}") from None
