@@ -188,7 +188,7 @@ def score_run(data: dict[str, np.ndarray], reference: np.ndarray, settle_s: floa
     """Intention scores (where the truth is known) and the Eq. 13 Hausdorff distance (m)."""
     from hrc_cli.report.metrics import hausdorff
 
-    t, est, truth, seg = data["t"], data["est"], data["truth"], data["segment"]
+    t, est, truth, seg = data["t"] - (data["t"][0] if data["t"].size else 0.0), data["est"], data["truth"], data["segment"]
     moving_idx = np.flatnonzero(data["progress"] > 0)
     out: dict[str, Any] = {}
     if moving_idx.size:
