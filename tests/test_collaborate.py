@@ -208,3 +208,12 @@ def test_report_on_the_run(run8, hrc, tmp_path):
     assert len(res["cycles"]) == 8
     for name in ("fig5_positions.png", "fig6_speed_factor.png", "fig7_variances.png", "fig8_gains.png"):
         assert (figs / name).is_file() and (figs / name).stat().st_size > 1000, name
+
+
+def test_learned_motion_replays(run8, hrc, tmp_path):
+    out, summary = run8
+    assert summary["files"]["learned_skill"].endswith("learned-skill.json")
+    proc = hrc("replay", str(out / "learned-skill.json"), "--driver", "sim", "--profile", "rod-groove", "--json",
+               "-o", str(tmp_path / "replay.mcap"))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (tmp_path / "replay.mcap").is_file()

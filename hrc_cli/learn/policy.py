@@ -11,8 +11,9 @@ The grid is uniform in nominal time: ``u_j = j / (G-1)``, phase ``s_j = exp(-alp
 
 Saved as human-readable JSON ``{"format": "hrc-policy", "version": 1, ...}``; :func:`load_policy`
 rejects other formats/versions and, given ``expect_skill``, a policy learned for another skill, with
-one clear line. :meth:`Policy.trajectory` rolls the learned policy out at its learned speed (what
-``hrc replay`` plays).
+one clear line. :meth:`Policy.trajectory` rolls the learned policy out at its learned speed, and
+:meth:`Policy.replay_skill` fits that rollout as a DMP; the session stores it as an ``hrc-skill``
+document under ``"replay"`` (and as ``learned-skill.json``) so ``hrc replay`` can play it.
 """
 
 from __future__ import annotations
@@ -108,6 +109,7 @@ class Policy:
     nu_prev: np.ndarray | None = None   # last cycle's aligned speed factor on the grid (Eq. 12)
     cycles: int = 0
     history: list[dict[str, Any]] = field(default_factory=list)
+    replay: dict[str, Any] | None = None  # an "hrc-skill" document of the learned motion (for hrc replay)
 
     # --- construction -------------------------------------------------------------------------
 
@@ -230,6 +232,13 @@ class Policy:
         meta = {"source": "hrc-policy", "skill": self.skill.get("name"), "phase": np.array(ss)}
         return Trajectory(np.array(ts), np.array(ps), np.array(qs), meta)
 
+    def replay_skill(self, params: Any = None, dt: float = 0.01) -> Any:
+        """The learned motion (path at the learned speed) fitted as a Cartesian DMP, the form ``hrc replay``
+        plays; returns the ``CartesianDMP`` (stiffness is not part of it: replay is position-controlled)."""
+        from hrc_cli.motion.dmp import CartesianDMP
+
+        return CartesianDMP.fit(self.trajectory(dt), params)
+
     # --- files ---------------------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
@@ -254,6 +263,7 @@ class Policy:
             },
             "nu_prev": None if self.nu_prev is None else self.nu_prev.tolist(),
             "history": self.history,
+            **({"replay": self.replay} if self.replay is not None else {}),
         }
 
     @classmethod
@@ -279,6 +289,7 @@ class Policy:
                 w_sigma_q=np.asarray(w["sigma_q"], dtype=float).reshape(basis.n, 6),
                 nu_prev=None if d.get("nu_prev") is None else np.asarray(d["nu_prev"], dtype=float),
                 cycles=int(d.get("cycles", 0)), history=list(d.get("history", [])),
+                replay=d.get("replay") if isinstance(d.get("replay"), dict) else None,
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{source}: malformed hrc-policy file ({type(exc).__name__}: {exc})") from None

@@ -102,6 +102,7 @@ def run(args: SessionArgs) -> dict[str, Any]:
                 policy.save(out / "policy.json")
                 live.add(row)
     final = _final_metrics(profile, kind, policy, intended, per_cycle, tcp_site)
+    learned_skill = _save_replay_skill(policy, profile, out, ui)
     arrays["final_u"] = final.pop("_u")
     arrays["final_nu_c"] = final.pop("_nu_c")
     arrays["final_nu_pref"] = final.pop("_nu_pref")
@@ -125,6 +126,7 @@ def run(args: SessionArgs) -> dict[str, Any]:
         "final": final,
         "files": {
             "policy": str(out / "policy.json"),
+            "learned_skill": learned_skill,
             "recordings": [str(out / f"cycle-{c:02d}.mcap") for c in range(0 if demo_info.get("recorded") else 1, args.cycles + 1)],
             "arrays": str(out / "learning.npz"),
         },
@@ -201,13 +203,9 @@ def _policy_from_file(path: Path, args: SessionArgs, kind: str, cfg: LearningCon
                 f"not for this profile's scenario {kind!r}"
             )
         return pol, {"source": str(path), "continued_from_cycle": pol.cycles}
-    from hrc_cli.motion.dmp import CartesianDMP
+    from hrc_cli.io.skillfile import skill_from_dict
 
-    try:
-        dmp_d = data.get("dmp", data) if isinstance(data, dict) else None
-        dmp = CartesianDMP.from_dict(dmp_d)  # type: ignore[arg-type]
-    except (KeyError, TypeError, ValueError, AttributeError) as exc:
-        raise InputError(f"{path}: not a skill or policy file this hrc reads ({type(exc).__name__}: {exc})") from None
+    dmp = skill_from_dict(data, str(path))
     nominal = dmp.rollout(dt=0.005)
     skill = {"name": path.stem, "id": skill_id(dmp.to_dict()), "task": kind, "source": str(path), "dmp": dmp.to_dict()}
     pol = Policy.initial(skill, nominal, alpha_x=dmp.params.alpha_x, n_basis=cfg.n_basis, grid=cfg.grid,
@@ -321,6 +319,22 @@ def _cycle(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfi
     if hooks.rows["gt_pos"]:
         arr["gt_pos"] = hooks.array("gt_pos")
     return new, row, info, arr
+
+
+def _save_replay_skill(policy: Policy, profile: Profile, out: Path, ui: Any) -> str | None:
+    """The learned motion as an hrc-skill (``learned-skill.json``, and under ``"replay"`` in the policy)."""
+    from hrc_cli.io.skillfile import save_skill, skill_to_dict
+    from hrc_cli.motion.dmp import DmpParams
+
+    try:
+        dmp = policy.replay_skill(DmpParams.from_profile(profile))
+    except ValueError as exc:
+        ui.warn(f"the learned motion could not be fitted as a skill for replay: {exc}")
+        return None
+    save_skill(out / "learned-skill.json", dmp)
+    policy.replay = skill_to_dict(dmp)
+    policy.save(out / "policy.json")
+    return str(out / "learned-skill.json")
 
 
 def _count_runs(mask: np.ndarray) -> int:
