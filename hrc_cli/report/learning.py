@@ -24,8 +24,10 @@ from hrc_cli.errors import InputError
 from hrc_cli.learn.metrics import normalised_path_length
 from hrc_cli.ui import Ui
 
-COLUMNS = ("cycle", "duration (s)", "mean nu", "max nu", "deviation max (mm)", "distance measure",
-           "K lateral min (N/m)", "K lateral max (N/m)", "stops", "suspended (%)")
+COLUMNS = ("#", "T (s)", "nu mean", "nu max", "dev (mm)", "DM", "K min (N/m)", "K max (N/m)", "stops",
+           "susp. (%)")
+LEGEND = ("T duration, nu speed factor, dev max deviation of the learned path from the intended one, DM distance "
+          "measure, K lateral stiffness of the learned policy, susp. share of phases with temporal learning suspended")
 
 
 def _load(path: Path) -> tuple[dict[str, Any], Any]:
@@ -50,24 +52,30 @@ def report(path: Path, *, ui: Ui, out_dir: Path | None = None, options: dict[str
     out = Path(out_dir) if out_dir is not None else path / "report"
     out.mkdir(parents=True, exist_ok=True)
     cycles = summary.get("per_cycle", [])
-    rows = [[c["cycle"], c["duration_s"], c["mean_nu"], c["max_nu"], c["deviation_max_mm"], c["distance_measure"],
-             c["k_lateral_min"], c["k_lateral_max"], c["stops"], 100.0 * c.get("suspended_fraction", 0.0)] for c in cycles]
+    rows = [[c["cycle"], f"{c['duration_s']:.2f}", f"{c['mean_nu']:.3f}", f"{c['max_nu']:.3f}",
+             f"{c['deviation_max_mm']:.2f}", f"{c['distance_measure']:.1f}", f"{c['k_lateral_min']:.0f}",
+             f"{c['k_lateral_max']:.0f}", c["stops"], f"{100.0 * c.get('suspended_fraction', 0.0):.0f}"] for c in cycles]
     ui.table(f"learning run {path} ({summary.get('align')} alignment, seed {summary.get('seed')})", COLUMNS, rows)
+    ui.info(LEGEND)
     f = summary.get("final", {})
     seg = f.get("stiffness_lateral_n_per_m", {})
     ui.table("after the last cycle", ["result", "value"], [
-        ["max deviation from the intended path (mm)", f.get("deviation_max_mm")],
-        ["mean deviation (mm)", f.get("deviation_mean_mm")],
-        ["distance measure", f.get("distance_measure")],
+        ["max deviation from the intended path (mm)", _r(f.get("deviation_max_mm"), 3)],
+        ["mean deviation (mm)", _r(f.get("deviation_mean_mm"), 3)],
+        ["distance measure", _r(f.get("distance_measure"), 1)],
         ["lateral stiffness start / middle / end (N/m)", " / ".join(f"{seg.get(k, float('nan')):.0f}" for k in ("start", "middle", "end"))],
-        ["stiffness ratio ends : middle", f.get("stiffness_ratio_ends_to_middle")],
-        ["speed profile error, middle 80 % (max)", f.get("speed_profile_error_max")],
+        ["stiffness ratio ends : middle", _r(f.get("stiffness_ratio_ends_to_middle"), 2)],
+        ["speed profile error, middle 80 % (max)", _r(f.get("speed_profile_error_max"), 3)],
         ["stops detected", f.get("stops_detected")],
     ])
     figures = _figures(arr, [c["cycle"] for c in cycles], out)
     ui.info(f"figures: {', '.join(str(p) for p in figures)}")
     return {"mode": "learning", "run": str(path), "align": summary.get("align"), "cycles": cycles, "final": f,
             "figures": [str(p) for p in figures]}
+
+
+def _r(v: Any, digits: int) -> Any:
+    return round(v, digits) if isinstance(v, float) else v
 
 
 def _figures(arr: Any, cycles: list[int], out: Path) -> list[Path]:

@@ -38,8 +38,7 @@ from hrc_cli.ui import to_json
 
 MODE = "learning"
 SEGMENTS = {"start": (0.0, 0.1), "middle": (0.4, 0.6), "end": (0.9, 1.0)}  # of normalised path length
-COLUMNS = ("cycle", "duration (s)", "mean nu", "max nu", "deviation max (mm)", "distance measure",
-           "K lateral (N/m)", "stops")
+COLUMNS = ("cycle", "T (s)", "nu mean", "nu max", "dev (mm)", "DM", "K lateral (N/m)", "stops")
 
 
 class LearningConfig:
@@ -241,6 +240,8 @@ def _demonstrate(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: Learnin
         loop = ControlLoop(arm, limits, mode="servo", recorder=rec, before_command=[demo.before_command],
                            after_step=[collect], realtime=args.realtime)
         res = loop.run(demo, duration=cfg.max_cycle_time, stop_when=finished)
+    if res.interrupted:
+        raise KeyboardInterrupt
     if res.stop_reason:
         raise HrcError(f"demonstration stopped: {res.stop_reason}")
     t = np.asarray(t_rows)
@@ -276,6 +277,8 @@ def _cycle(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfi
                            speed_scaling=hooks.speed_scaling, before_command=[hooks.before_command],
                            after_step=[hooks.after_step])
         res = loop.run(ref, settle=cfg.settle, duration=min(cfg.max_cycle_time, 6.0 * policy.tau + 10.0))
+    if res.interrupted:  # Ctrl+C: the recordings and the policy of the finished cycles are kept
+        raise KeyboardInterrupt
     if res.stop_reason:
         where = ""
         if hooks.rows["pos"]:
@@ -399,7 +402,9 @@ class _LiveTable:
     def _table(self) -> Any:
         from rich.table import Table
 
-        t = Table(title="learning cycles", title_justify="left")
+        t = Table(title="learning cycles", title_justify="left",
+                  caption="dev: max distance learned - intended path; DM: distance measure; stops: operator stops",
+                  caption_justify="left")
         for c in COLUMNS:
             t.add_column(c, justify="right")
         for r in self.rows:
