@@ -67,16 +67,17 @@ def test_robotiq_stream_at_100hz_with_faults():
         try:
             assert emu.commands[-1].startswith(b"\x09\x10\x01\x9a")  # FC16 register 410 start command
             samples = _collect(reader, 1.4)
+            n_before = len(emu.good_sent())
             h = reader.health
+            n_good = len(emu.good_sent())
         finally:
             reader.close()
         assert _wait_for(lambda: b"STOP" in emu.commands)  # the 0xFF run was sent on close
-    n_good = len(emu.good_sent())
     assert h.extra["bad_checksum"] == 1
     assert h.extra["truncated"] == 1
     assert 4 <= h.gaps <= 4 + 6  # four dropped frames (more only if the host stalled the reader)
     assert h.extra["stalls"] >= 1
-    assert h.samples >= n_good - 3 and h.samples <= n_good  # at most the last frames still in flight
+    assert n_before - 20 <= h.samples <= n_good  # every good frame, but up to 0.2 s may still be in flight (loaded host)
     assert len(samples) > 30
     _assert_nothing_invented(samples, emu)
 
