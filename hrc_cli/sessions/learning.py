@@ -403,7 +403,7 @@ class _LiveTable:
         from rich.table import Table
 
         t = Table(title="learning cycles", title_justify="left",
-                  caption="dev: max distance learned - intended path; DM: distance measure; stops: operator stops",
+                  caption="dev: max distance learned-intended path; DM: distance measure",
                   caption_justify="left")
         for c in COLUMNS:
             t.add_column(c, justify="right")
@@ -427,6 +427,7 @@ class _LiveTable:
     def __exit__(self, *exc: object) -> None:
         if self._live is not None:
             self._live.__exit__(None, None, None)
+            self.ui.err.print()
 
 
 def _print_final(ui: Any, summary: dict[str, Any]) -> None:
