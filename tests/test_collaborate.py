@@ -217,3 +217,9 @@ def test_learned_motion_replays(run8, hrc, tmp_path):
                "-o", str(tmp_path / "replay.mcap"))
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (tmp_path / "replay.mcap").is_file()
+
+
+def test_rod_scenario_on_another_task_is_a_one_line_error(hrc, tmp_path):
+    proc = hrc("collaborate", "--driver", "sim", "--profile", "default", "--cycles", "1", "-o", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "needs the rod task" in proc.stderr

@@ -68,6 +68,13 @@ def run(args: SessionArgs) -> dict[str, Any]:
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     kind = _scenario_kind(profile, args.driver)
+    if kind == "rod-cycles":
+        task = args.task or profile.section("task").str("name", "curtain-wall")
+        if task != "rod":
+            raise InputError(
+                f"{profile.path}: the rod-cycles collaboration needs the rod task, the profile's task is {task!r}",
+                hint="use --profile rod-groove, or set [collaborate] kind to a scenario of this task",
+            )
     options: dict[str, Any] = {"seed": args.seed}
     if args.task:
         options["task"] = args.task
