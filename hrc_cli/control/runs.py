@@ -29,6 +29,9 @@ from hrc_cli.io.profiles import Profile
 from hrc_cli.io.recording import RecordingWriter
 from hrc_cli.motion import quaternion as qt
 
+#: s of simulated time after which `hrc teach --driver sim` stops when the operator's plan never ends
+SIM_TEACH_CAP_S = 120.0
+
 Progress = Callable[[float], None]  # fraction done in [0, 1] (or seconds when the total is unknown)
 
 
@@ -120,7 +123,12 @@ def teach_run(
             else:
                 progress(seconds)
 
-        res = loop.run(duration=duration, stop_when=plan_done if gt0 is not None else None, progress=report)
+        cap = duration
+        if cap is None and gt0 is not None:  # a simulated operator whose plan never ends: do not run forever
+            cap = SIM_TEACH_CAP_S
+        res = loop.run(duration=cap, stop_when=plan_done if gt0 is not None else None, progress=report)
+        if duration is None and cap is not None and not res.interrupted and res.stop_reason is None and res.duration >= cap - 1e-6:
+            hint = f"the simulated operator's plan did not end; stopped after {cap:.0f} s (use --duration)"
     summary = _summary(res)
     summary.update({"recording": str(out), "driver": driver, "profile": profile.name, "seed": seed})
     if hint:
