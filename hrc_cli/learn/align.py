@@ -38,8 +38,11 @@ def path_tangents(pos: np.ndarray) -> np.ndarray:
     pos = np.asarray(pos, dtype=float)
     if pos.shape[0] < 2:
         return np.zeros_like(pos)
-    d = np.gradient(pos, axis=0)
-    n = np.linalg.norm(d, axis=1, keepdims=True)
+    d = np.empty_like(pos)
+    d[1:-1] = pos[2:] - pos[:-2]  # central differences (the step is irrelevant: normalised)
+    d[0] = pos[1] - pos[0]
+    d[-1] = pos[-1] - pos[-2]
+    n = np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
     return np.where(n > 1e-15, d / np.maximum(n, 1e-300), 0.0)
 
 
@@ -125,34 +128,46 @@ def _crossing_guarded(x_meas: np.ndarray, x_ref: np.ndarray, t_ref: np.ndarray, 
     return out
 
 
+def _crossing_3d(pts: list[list[float]], tans: list[list[float]], offs: list[float]) -> list[float]:
+    """The crossing recursion for 3-D samples, tuned for CPython (about 0.25 us per step)."""
+    n = len(pts)
+    out: list[float] = []
+    app = out.append
+    k = 0
+    prev = 0.0
+    px, py, pz = pts[0]
+    last = n - 1
+    for (a, b, c), o in zip(tans, offs, strict=True):
+        gk = px * a + py * b + pz * c - o
+        while k < last:
+            qx, qy, qz = pts[k + 1]
+            g1 = qx * a + qy * b + qz * c - o
+            if g1 >= 0.0:  # the next sample is beyond the plane: interpolate (or hold, Fig. 2b)
+                kap = k + gk / (gk - g1) if gk < 0.0 else float(k)
+                break
+            k += 1
+            px, py, pz = qx, qy, qz
+            gk = g1
+        else:
+            kap = float(k)
+        if kap < prev:
+            kap = prev
+        app(kap)
+        prev = kap
+    return out
+
+
 def _crossing_lists(x_meas: np.ndarray, t_ref: np.ndarray, offs: np.ndarray) -> np.ndarray:
     """The crossing recursion on Python floats; O(N + M) dot products."""
-    cols = [x_meas[:, d].tolist() for d in range(x_meas.shape[1])]
     tans = t_ref.tolist()
     of = offs.tolist()
+    if x_meas.shape[1] == 3:
+        return np.asarray(_crossing_3d(x_meas.tolist(), tans, of))
+    cols = [x_meas[:, d].tolist() for d in range(x_meas.shape[1])]
     n = len(cols[0])
     out = np.empty(len(of))
     k = 0
     prev = 0.0
-    if len(cols) == 3:
-        mx, my, mz = cols
-        for j, (a, b, c) in enumerate(tans):
-            o = of[j]
-            gk = mx[k] * a + my[k] * b + mz[k] * c - o
-            g1 = None
-            while k + 1 < n:
-                g1 = mx[k + 1] * a + my[k + 1] * b + mz[k + 1] * c - o
-                if g1 >= 0.0:
-                    break
-                k += 1
-                gk = g1
-                g1 = None
-            kap = k + (-gk) / (g1 - gk) if (g1 is not None and gk < 0.0) else float(k)
-            if kap < prev:
-                kap = prev
-            out[j] = kap
-            prev = kap
-        return out
     dims = range(len(cols))
     for j, t in enumerate(tans):
         o = of[j]
