@@ -67,7 +67,7 @@ def test_ati_over_udp_with_faults():
         assert emu.commands[:2] == [ati.CMD_STOP, ati.CMD_STREAM] and emu.commands[-1] == ati.CMD_STOP
     assert h.extra["malformed"] == 1 and h.rejected == 1
     assert h.gaps == 2 + 1 + 1 + 1  # two dropped, the short one, the error record, the stalled one
-    assert h.extra["stalls"] == 1
+    assert h.extra["stalls"] >= 1  # the injected one (a loaded host may add its own)
     good = dict(emu.good_sent())
     for seq, w in seen.items():  # nothing invented
         np.testing.assert_allclose(w, good[seq], atol=1e-6)

@@ -75,7 +75,9 @@ def test_robotiq_stream_at_100hz_with_faults():
         assert _wait_for(lambda: b"STOP" in emu.commands)  # the 0xFF run was sent on close
     assert h.extra["bad_checksum"] == 1
     assert h.extra["truncated"] == 1
-    assert 4 <= h.gaps <= 4 + 6  # four dropped frames (more only if the host stalled the reader)
+    # four dropped frames, plus the bad and the truncated one (lost as well); more only if the host
+    # stalled the reader for long
+    assert 4 <= h.gaps <= 4 + 2 + 3
     assert h.extra["stalls"] >= 1
     assert n_before - 20 <= h.samples <= n_good  # every good frame, but up to 0.2 s may still be in flight (loaded host)
     assert len(samples) > 30

@@ -167,9 +167,7 @@ class FtEmulator(threading.Thread):
                 self._write(self._faulty(self._frame(i), fault))
             self.sent.append((i, i, self.wrench(i), fault))
             i += 1
-            next_t += 1.0 / self.rate_hz
-            if next_t < time.monotonic() - 0.05:  # far behind (loaded host): do not burst
-                next_t = time.monotonic()
+            next_t += 1.0 / self.rate_hz  # behind (loaded host): catch up, so the long-run rate stays exact
 
     def good_sent(self) -> list[tuple[int, np.ndarray]]:
         return [(i, w) for i, _, w, f in list(self.sent) if f == ""]

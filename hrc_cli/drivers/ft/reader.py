@@ -6,15 +6,18 @@ Nothing is invented: :meth:`FtReader.latest` returns the last *good* frame with 
 so a stalled sensor shows as an ageing sample (``health.age(now)``), which the control loop's
 watchdog (and :meth:`FtReader.healthy`) turn into a stop.
 
-Lost frames: with a sequence number (SRI) a gap is ``seq - last - 1`` (mod 65536). Without one
-(Robotiq) the reader infers them per read: frames expected from the elapsed host time at the nominal
-rate minus frames received, counted only when two or more are missing, so scheduling jitter on a
-loaded host does not count as loss; silences longer than ``stale_after_s`` are stalls, not gaps.
+Lost frames: with a sequence number (SRI, ATI) a gap is ``seq - last - 1`` (mod 65536). Without one
+(Robotiq) the reader infers them from arrival times: the frames expected at the nominal rate minus
+the frames received, a deficit that a late burst may pay back; only a deficit of two or more frames
+that persists for 0.1 s counts, so a late thread on a loaded host does not count as loss. Corrupted
+frames are lost frames too (and also counted as bad frames); isolated single losses seconds apart
+leak away unseen. Silences longer than ``stale_after_s`` are stalls, not gaps.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -28,6 +31,7 @@ from hrc_cli.drivers.ft.framing import Frame, StreamDecoder
 from hrc_cli.errors import DeviceError
 
 SEQ_MOD = 65536
+GAP_CONFIRM_S = 0.1  # s a deficit of >= 2 frames must persist before it counts as lost (no-sequence streams)
 
 
 class Port(Protocol):
@@ -90,6 +94,8 @@ class FtReader(WrenchSensor):
         self._bias = np.zeros(6)
         self._last_seq: int | None = None
         self._t_prev_frames: float | None = None
+        self._deficit = 0.0
+        self._deficit_since: float | None = None
         self._collect: list[np.ndarray] | None = None
         self.info: dict[str, Any] = {}
 
@@ -184,11 +190,7 @@ class FtReader(WrenchSensor):
                         h.gaps += gap
                 self._last_seq = f.seq
         elif self._t_prev_frames is not None:
-            dt = now - self._t_prev_frames
-            if dt <= self.config.stale_after_s:
-                missing = round(dt * self.protocol.rate_hz) - len(frames)
-                if missing >= 2:
-                    h.gaps += missing
+            self._infer_gaps(now - self._t_prev_frames, len(frames), now)
         self._t_prev_frames = now
         self._extra["stalled"] = False
         h.samples += len(frames)
@@ -198,6 +200,28 @@ class FtReader(WrenchSensor):
         self._last = WrenchSample(t=now, wrench=newest.wrench - self._bias, seq=newest.seq)
         if self._collect is not None:
             self._collect.extend(f.wrench for f in frames)
+
+    def _infer_gaps(self, dt: float, n: int, now: float) -> None:
+        """Lost frames of a stream without sequence numbers, from arrival times (see the module doc).
+
+        ``deficit`` = frames expected at the nominal rate minus frames received, leaking towards 0 with
+        a 2 s time constant (sensor and host clocks differ slightly). A burst may pay back an earlier
+        deficit (a late sender catching up) but is not banked. A deficit of two or more frames that
+        persists for ``GAP_CONFIRM_S`` is counted as lost frames.
+        """
+        if dt > self.config.stale_after_s:  # a stall, counted as such
+            self._deficit, self._deficit_since = 0.0, None
+            return
+        self._deficit = max(self._deficit * math.exp(-dt / 2.0) + dt * self.protocol.rate_hz - n, -1.0)
+        if self._deficit < 2.0:
+            self._deficit_since = None
+        elif self._deficit_since is None:
+            self._deficit_since = now
+        elif now - self._deficit_since >= GAP_CONFIRM_S:
+            lost = round(self._deficit)
+            self._health.gaps += lost
+            self._deficit -= lost
+            self._deficit_since = None
 
     def _sync_counters(self) -> None:
         s = self._decoder.stats
