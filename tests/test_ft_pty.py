@@ -112,6 +112,7 @@ def test_stall_is_reported_by_healthy_and_sample_not_refreshed():
         reader = _reader(emu)
         reader.start()
         try:
+            assert _wait_for(lambda: reader.latest() is not None and reader.latest().seq >= 29, 3.0)
             deadline = time.monotonic() + 3.0
             while reader.healthy() is None and time.monotonic() < deadline:
                 time.sleep(0.005)
