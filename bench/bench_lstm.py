@@ -2,7 +2,8 @@
 
 Prints, side by side:
 - training the default model (1200 simulated reaches, 100 held out; profile defaults: RMSprop 1e-4,
-  batch 20, early stop 40) on 2 CPU threads — the issue's budget is 10 minutes;
+  batch 20, early stop 40) on a 2-core host with 1 torch thread (the default; ``--threads 2`` for
+  two) — the issue's budget is 10 minutes;
 - accuracy after 25 / 50 / 75 / 100 % of the motion next to the paper's OptiNet (Sec. IV-C);
 - streaming inference per 30 Hz sample: hrc's numpy stream (one LSTM cell step, stride bank) vs the
   naive PyTorch way (re-run nn.LSTM on the whole strided prefix at every sample) vs one
@@ -33,7 +34,7 @@ PAPER = {25: "(low, mostly slot 2)", 50: "> 60 %", 75: "> 94 %", 100: "~100 %"}
 
 def main(argv: list[str]) -> int:
     quick = "--quick" in argv
-    threads = int(argv[argv.index("--threads") + 1]) if "--threads" in argv else 2
+    threads = int(argv[argv.index("--threads") + 1]) if "--threads" in argv else 1
     n = 400 if quick else 1200
     torch.set_num_threads(threads)
     print(f"load average before: {', '.join(f'{v:.1f}' for v in os.getloadavg())} on {os.cpu_count()} CPUs")

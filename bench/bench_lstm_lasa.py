@@ -27,14 +27,14 @@ SHARES = (10, 25, 50, 75, 90, 100)
 
 def main(argv: list[str]) -> int:
     folder = Path(argv[0]) if argv else LASA
-    torch.set_num_threads(2)
+    torch.set_num_threads(1)
     train_ds, test_ds, names = load_lasa(folder)
     print(f"LASA: {len(names)} shapes, {len(train_ds.episodes)} training / {len(test_ds.episodes)} test demos")
     print(f"  {'seed':>4} {'epochs':>7} {'time (s)':>9} " + " ".join(f"{s:>5}%" for s in SHARES))
     rows = []
     for seed in (0, 1, 2):
         t0 = time.perf_counter()
-        res = train(train_ds, TrainParams(val_fraction=0.2, threads=2, seed=seed))
+        res = train(train_ds, TrainParams(val_fraction=0.2, threads=1, seed=seed))
         ev = evaluate(res.model, test_ds)
         accs = [100 * ev.at(s) for s in SHARES]
         rows.append(accs)

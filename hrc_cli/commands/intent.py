@@ -74,7 +74,7 @@ def train_cmd(
     holdout: Annotated[int, typer.Option(help="Motions held out for `hrc intent eval` (never trained on).")] = 100,
     epochs: Annotated[int | None, typer.Option(help="Maximum epochs [default: profile [lstm] max_epochs].")] = None,
     minutes: Annotated[float | None, typer.Option(help="Wall-clock limit of training in minutes [default: [lstm] max_minutes].")] = None,
-    threads: Annotated[int | None, typer.Option(help="CPU threads for torch (0 = torch default).")] = None,
+    threads: Annotated[int | None, typer.Option(help="CPU threads for torch [default: [lstm] threads, 1; 0 = torch default].")] = None,
     seed: SeedOpt = 0,
     profile: ProfileOpt = None,
     json_out: JsonOpt = False,

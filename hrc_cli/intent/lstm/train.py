@@ -12,6 +12,9 @@
   motion lengths" by a factor of four. The paper builds a fixed augmented set (3200 training
   sequences from 1100 motions, ~3 versions each); we draw fresh strides every epoch instead
   (``versions`` random versions per motion and epoch), which is the same idea without the disk.
+- **Threads**: one torch intra-op thread by default (``threads``): the batches are tiny (20
+  sequences of ~10 steps), so a second thread only adds synchronisation — on a busy 2-core host
+  2 threads made an epoch ~4-9x slower (bench/bench_lstm.py).
 - **Validation**: ``val_fraction`` of the training motions, subsampled every ``test_stride``-th
   sample from the first ("minimal variations"); its mean accuracy is the mean over sequences of
   the per-step accuracy (the area under the Fig. 7 curve), the quantity the early stop watches.
@@ -52,7 +55,7 @@ class TrainParams:
     hidden: int = 128
     dropout: float = 0.2
     seed: int = 0
-    threads: int = 0
+    threads: int = 1
 
     @classmethod
     def from_profile(cls, profile: Profile, **overrides: Any) -> TrainParams:
