@@ -206,7 +206,8 @@ def test_report_on_the_run(run8, hrc, tmp_path):
     res = json.loads(proc.stdout)
     assert res["mode"] == "learning"
     assert len(res["cycles"]) == 8
-    for name in ("fig5_positions.png", "fig6_speed_factor.png", "fig7_variances.png", "fig8_gains.png"):
+    for name in ("fig4_alignment.png", "fig4_deviation.png", "fig5_positions.png", "fig6_speed_factor.png",
+                 "fig7_variances.png", "fig8_gains.png"):
         assert (figs / name).is_file() and (figs / name).stat().st_size > 1000, name
 
 

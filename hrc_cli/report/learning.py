@@ -9,7 +9,9 @@ Reads ``summary.json`` and ``learning.npz`` written by :mod:`hrc_cli.sessions.le
   preferred one (Fig. 6);
 * ``fig7_variances.png``  positional variances in the path frame (normal, binormal) per cycle (Fig. 7);
 * ``fig8_gains.png``      learned stiffness along tangent, normal, binormal per cycle (Fig. 8);
-* ``fig4_deviation.png``  distance of the learned path from the intended one per cycle.
+* ``fig4_deviation.png``  distance of the learned path from the intended one per cycle;
+* ``fig4_alignment.png``  the last cycle averaged with each alignment method (``p_l + 0.5 (p_m - p_l)``,
+  as the paper's Fig. 4) and each average's distance measure against the intended path.
 """
 
 from __future__ import annotations
@@ -72,6 +74,32 @@ def report(path: Path, *, ui: Ui, out_dir: Path | None = None, options: dict[str
     ui.info(f"figures: {', '.join(str(p) for p in figures)}")
     return {"mode": "learning", "run": str(path), "align": summary.get("align"), "cycles": cycles, "final": f,
             "figures": [str(p) for p in figures]}
+
+
+def _fig4_alignment(arr: Any, c: int, out: Path, save: Any, plt: Any) -> None:
+    """Fig. 4: one cycle averaged with the three alignments (y-z plane, the plane of the rod's arch)."""
+    from hrc_cli.learn.align import align, chord_tangents, sample_at
+    from hrc_cli.learn.metrics import distance_measure
+
+    ref = arr[f"c{c - 1:02d}_grid_pos"] if c > 1 else arr["demo_grid_pos"] if "demo_grid_pos" in arr.files else None
+    if ref is None:
+        return
+    meas, phase = arr[f"c{c:02d}_pos"], arr[f"c{c:02d}_phase"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(ref[:, 1], ref[:, 2], color="tab:blue", lw=1.0, label="reference p_l")
+    ax.plot(meas[:, 1], meas[:, 2], ":", color="tab:red", lw=1.0, label=f"measured, cycle {c}")
+    styles = {"phase": ("tab:green", "avg (same phase)"), "dtw": ("tab:purple", "dtw-avg"), "projection": ("k", "pp-avg")}
+    for method, (col, name) in styles.items():
+        kappa = align(method, ref, meas, ref_phase=arr["grid_phase"], meas_phase=phase,
+                      ref_tan=chord_tangents(ref, 0.01))
+        avg = ref + 0.5 * (sample_at(meas, kappa) - ref)
+        dm = f", DM {distance_measure(avg, arr['intended']):.1f}" if "intended" in arr.files else ""
+        ax.plot(avg[:, 1], avg[:, 2], color=col, lw=0.9, label=f"{name}{dm}")
+    ax.set_xlabel("y (m)")
+    ax.set_ylabel("z (m)")
+    ax.set_title(f"average of cycle {c} by alignment method (Fig. 4)")
+    ax.legend(fontsize=7)
+    save(fig, "fig4_alignment.png")
 
 
 def _r(v: Any, digits: int) -> Any:
@@ -161,6 +189,9 @@ def _figures(arr: Any, cycles: list[int], out: Path) -> list[Path]:
     axes[0].set_title("learned controller gains (Fig. 8)")
     axes[0].legend(fontsize=6, ncol=4)
     save(fig, "fig8_gains.png")
+
+    if cycles and "grid_phase" in files:
+        _fig4_alignment(arr, cycles[-1], out, save, plt)
 
     # deviation per cycle
     if "intended" in files:

@@ -96,6 +96,7 @@ def run(args: SessionArgs) -> dict[str, Any]:
         tcp_site = getattr(getattr(arm, "task", None), "tcp", "tool")
         intended = _intended_path(profile, kind, tcp_site)
         policy, demo_info = _initial_policy(args, arm, limits, cfg, kind, out)
+        demo_grid_pos = policy.tables().pos  # the reference of cycle 1
         arrays["demo_pos"] = demo_info.get("pos", np.zeros((0, 3)))
         with _LiveTable(ui) as live:
             for cycle in range(1, args.cycles + 1):
@@ -114,6 +115,8 @@ def run(args: SessionArgs) -> dict[str, Any]:
     arrays["final_nu_pref"] = final.pop("_nu_pref")
     arrays["final_kdiag"] = final.pop("_kdiag")
     arrays["final_pos"] = policy.tables().pos
+    arrays["grid_phase"] = policy.phase
+    arrays["demo_grid_pos"] = demo_grid_pos
     if intended is not None:
         arrays["intended"] = intended
     np.savez_compressed(out / "learning.npz", **arrays)
