@@ -72,6 +72,8 @@ def skill_from_dict(doc: Any, where: str = "skill") -> CartesianDMP:
     if not isinstance(doc, dict):
         raise InputError(f"{where}: not a skill file (expected a JSON object)")
     fmt = doc.get("format")
+    if fmt == "hrc-policy" and isinstance(doc.get("replay"), dict):  # `hrc collaborate` policy: its learned motion
+        return skill_from_dict(doc["replay"], f"{where} (learned motion)")
     if fmt != FORMAT:
         raise InputError(f"{where}: not an hrc skill file (format {fmt!r}, expected {FORMAT!r})")
     version = doc.get("version")
