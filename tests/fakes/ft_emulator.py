@@ -163,9 +163,9 @@ class FtEmulator(threading.Thread):
                 next_t = time.monotonic()
                 i += 1  # the stalled frame is lost too
                 continue
+            self.sent.append((i, i, self.wrench(i), fault))  # before writing: the reader may be faster
             if fault != "drop":
                 self._write(self._faulty(self._frame(i), fault))
-            self.sent.append((i, i, self.wrench(i), fault))
             i += 1
             next_t += 1.0 / self.rate_hz  # behind (loaded host): catch up, so the long-run rate stays exact
 
@@ -256,11 +256,11 @@ class AtiEmulator(threading.Thread):
                 while time.monotonic() < end and not self._halt.is_set():
                     self._poll(end - time.monotonic())
                 nxt = time.monotonic()
-            elif fault != "drop":
+            self.sent.append((i, i, w, fault))  # before sending: the reader may be faster
+            if fault not in ("drop", "stall"):
                 rec = self.ati.encode_record(i, i, 0x80000000 if fault == "status" else 0, w, self.cpf, self.cpt)
                 with contextlib.suppress(OSError):
                     self.sock.sendto(rec[:35] if fault == "bad_size" else rec, self._client)
-            self.sent.append((i, i, w, fault))
             i += 1
             nxt += 1.0 / self.rate_hz
             if nxt < time.monotonic() - 0.05:
