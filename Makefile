@@ -6,7 +6,7 @@ HRC    := $(VENV)/bin/hrc
 STAMP  := $(VENV)/.installed
 DEMO   ?= runs/demo
 
-.PHONY: venv demo test bench lint clean recordings
+.PHONY: venv demo test bench lint clean recordings slots
 
 venv: $(STAMP)
 
@@ -34,6 +34,14 @@ demo: $(STAMP)
 	$(HRC) collaborate --driver sim --profile rod-groove --cycles 8 --align projection -o $(DEMO)/rod
 	$(HRC) report $(DEMO)/rod -o $(DEMO)/rod/report
 	@echo "demo done: see $(DEMO)/ (recordings, skills, figures, summary.json)"
+
+## slots: the four-slot task of seed 002: data, OptiNet training, evaluation, 50 episodes (~5 min)
+slots: $(STAMP)
+	$(HRC) intent record --driver sim --task slots -n 1200 -o recordings/slots/ --seed 0
+	$(HRC) intent train recordings/slots/ -o models/optinet.pt
+	$(HRC) intent eval models/optinet.pt recordings/slots/
+	$(HRC) collaborate --driver sim --task slots --intent lstm --model models/optinet.pt --runs 50 --seed 0 -o runs/slots
+	$(HRC) report runs/slots
 
 ## recordings: regenerate the shipped recordings with `hrc teach --driver sim`
 recordings: $(STAMP)

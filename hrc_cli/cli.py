@@ -20,6 +20,7 @@ app = typer.Typer(
     help="Teach, learn and replay skills for physical human-robot collaboration (SI units: m, s, N, rad).",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
     add_completion=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
