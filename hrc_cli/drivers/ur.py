@@ -458,7 +458,8 @@ class UrArm(Arm):
                 self._call("stopScript", c.stopScript)
             # both disconnects sleep 0.5 s inside ur_rtde: run them side by side
             r, self._rtde_r = self._rtde_r, None
-            threads = [threading.Thread(target=x.disconnect, daemon=True) for x in (c, r) if x is not None]
+            threads = [threading.Thread(target=_quiet, args=(x.disconnect, self.faults), daemon=True)
+                       for x in (c, r) if x is not None]
             for th in threads:
                 th.start()
             for th in threads:
@@ -468,6 +469,14 @@ class UrArm(Arm):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _quiet(fn: Callable[[], Any], faults: list[str]) -> None:
+    """Call ``fn`` and note (not raise) its error: closing must not fail on a dead controller."""
+    try:
+        fn()
+    except Exception as exc:
+        faults.append(f"{getattr(fn, '__name__', 'call')}: {exc}")
 
 
 def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
