@@ -64,7 +64,7 @@ def test_teach_fit_replay_through_the_fake_ur(tmp_path, ci_profile):
                       "--duration", "2.0", "-o", str(rec_path), "--json")
         assert res.returncode == 0, res.stderr
         summary = json.loads(res.stdout)
-        assert summary["stop_reason"] is None and summary["samples"] > 100
+        assert summary["stop_reason"] is None and summary["samples"] > 100, summary
         names = fake.names()
         assert "TEACH_MODE" in names and "SERVOL" not in names and names[-2:] == ["END_TEACH_MODE", "STOP_SCRIPT"]
     finally:
@@ -75,7 +75,7 @@ def test_teach_fit_replay_through_the_fake_ur(tmp_path, ci_profile):
     np.testing.assert_allclose(pos[-1], [0.6, 0.0, 0.25], atol=2e-3)  # the fake's hand moved it
     f = rec.stream("/tcp/wrench").force
     # the external sensor (zeroed, a slow ramp of at most ~1 N), not the UR's own 8 N push
-    assert np.all(np.isfinite(f)) and np.max(np.linalg.norm(f, axis=1)) < 2.0
+    assert np.all(np.isfinite(f)) and np.max(np.linalg.norm(f, axis=1)) < 2.0, np.max(np.linalg.norm(f, axis=1))
     assert np.linalg.norm(f[-1]) > np.linalg.norm(f[0])
 
     res = hrc("fit", str(rec_path), "-o", str(skill_path), "--json")
@@ -92,8 +92,8 @@ def test_teach_fit_replay_through_the_fake_ur(tmp_path, ci_profile):
         servo = fake.commands("SERVOL")
     finally:
         fake.stop()
-    assert summary["finished"] and summary["stop_reason"] is None
-    assert summary["clamped_steps"] == 0  # (clamping is tested in test_ur_driver.py)
+    assert summary["finished"] and summary["stop_reason"] is None, summary
+    assert summary["clamped_steps"] == 0, summary  # (clamping is tested in test_ur_driver.py)
     assert names[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]
     # the fake received exactly the skill's reference, one servoL per 125 Hz period (CB3)
     period = 1 / 125
