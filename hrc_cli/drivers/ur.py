@@ -5,9 +5,11 @@ What ur_rtde gives: the receive interface (state) and the control interface (``s
 
 - a **handshake probe** with timeouts (:mod:`hrc_cli.drivers.ur_probe`) before any ur_rtde
   constructor, which would block forever on a server that accepts but never answers;
-- **fresh samples only**: :meth:`UrArm.state` waits (at most ``stale_after_s``, not after a
-  disconnect) for a controller timestamp newer than the last one it returned, so the loop never
-  records one packet twice when the host's and the controller's periods drift;
+- **fresh samples only**: :meth:`UrArm.wait_period` (and, if needed, :meth:`UrArm.state`) waits
+  (at most ``stale_after_s``, not after a disconnect) for a controller timestamp newer than the
+  last one returned, so the loop never records one packet twice when the host's and the
+  controller's periods drift, and each cycle starts just after a packet arrived (the wait is not
+  part of the loop's measured step time);
 - a **staleness watchdog** in :meth:`UrArm.healthy`: the getters silently return the last values
   after a disconnect, so the driver checks ``isConnected()``, that the controller timestamp keeps
   advancing (host time since the last new timestamp ≤ ``[ur].stale_after_s``), the safety mode, the
@@ -166,6 +168,7 @@ class UrArm(Arm):
         self._cmd_vel = np.zeros(3)
         self._cmd_quat: np.ndarray | None = None
         self._last_wrench = np.zeros(6)
+        self._last_state: ArmState | None = None
         self._closed = False
         self.clamped = 0
         self.faults: list[str] = []
@@ -295,7 +298,9 @@ class UrArm(Arm):
         else:
             wrench = np.asarray(r.getActualTCPForce(), dtype=float)
         self._last_wrench = wrench
-        return ArmState(t=ts, pos=pose[:3].copy(), quat=quat, lin_vel=speed[:3].copy(), ang_vel=speed[3:6].copy(), wrench=wrench)
+        st = ArmState(t=ts, pos=pose[:3].copy(), quat=quat, lin_vel=speed[:3].copy(), ang_vel=speed[3:6].copy(), wrench=wrench)
+        self._last_state = st
+        return st
 
     def _wait_fresh(self, r: Any) -> float:
         """Wait for a controller timestamp newer than the last one returned (ur_rtde keeps only the latest
@@ -362,7 +367,7 @@ class UrArm(Arm):
         pos = np.asarray(pos, dtype=float)
         quat = qt.normalize(np.asarray(quat, dtype=float))
         if self._cmd_pos is None or self._mode != "servo":
-            st = self.state()
+            st = self._last_state if self._last_state is not None else self.state()
             self._cmd_pos, self._cmd_quat, self._cmd_vel = st.pos, st.quat, np.zeros(3)
         v = (pos - self._cmd_pos) / dt
         clamped = False
@@ -418,6 +423,9 @@ class UrArm(Arm):
             time.sleep(self._period)
             return
         c.waitPeriod(self._cycle)
+        r = self._rtde_r
+        if r is not None and float(r.getTimestamp()) <= self._last_ts:
+            self._wait_fresh(r)  # phase-lock the cycle to the controller's packets (see state())
         self._cycle = c.initPeriod()
 
     def _call(self, what: str, fn: Callable[..., Any], *args: Any) -> None:
