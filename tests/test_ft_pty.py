@@ -171,3 +171,17 @@ def test_sri_over_socket_url():
             _assert_nothing_invented([reader.latest()], emu, by_seq=True)
         finally:
             reader.close()
+
+
+def test_spec_parsing():
+    from hrc_cli.drivers.ft import parse_spec
+    from hrc_cli.errors import InputError
+
+    assert parse_spec("robotiq:/dev/ttyUSB0") == ("robotiq", "/dev/ttyUSB0")
+    assert parse_spec("SRI:socket://10.0.0.2:4008") == ("sri", "socket://10.0.0.2:4008")
+    assert parse_spec("/dev/pts/3", "sri") == ("sri", "/dev/pts/3")
+    assert parse_spec("socket://127.0.0.1:4008") == ("robotiq", "socket://127.0.0.1:4008")
+    assert parse_spec("ati:udp://192.168.1.1:49152") == ("ati", "udp://192.168.1.1:49152")
+    for bad in ("bogus:/dev/x", "robotiq:", ""):
+        with pytest.raises(InputError):
+            parse_spec(bad)

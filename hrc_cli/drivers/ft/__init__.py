@@ -25,6 +25,8 @@ def parse_spec(spec: str, default_kind: str = "robotiq") -> tuple[str, str]:
     kind, sep, port = spec.partition(":")
     if sep and kind.lower() in KINDS:
         kind, port = kind.lower(), port
+    elif sep and kind.isalpha() and not port.startswith("//"):  # "bogus:/dev/x" (a URL has "scheme://")
+        raise InputError(f"--ft {spec!r}: unknown sensor kind {kind!r}", hint=f"choose one of: {', '.join(KINDS)}")
     else:
         kind, port = default_kind, spec
     if not port:
