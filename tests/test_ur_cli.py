@@ -145,6 +145,29 @@ def test_ctrl_c_stops_motion_then_script(tmp_path, ci_profile):
     assert names[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]
 
 
+def test_teach_until_ctrl_c_keeps_the_recording_and_ends_freedrive(tmp_path, ci_profile):
+    out = tmp_path / "taught.mcap"
+    fake = start_fake(tmp_path)
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "hrc_cli", "teach", "--driver", "ur", "--host", fake.host,
+                                 "--profile", str(ci_profile), "-o", str(out)],
+                                cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 60
+        while "TEACH_MODE" not in fake.names() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        names = fake.names()
+    finally:
+        fake.stop()
+    assert proc.returncode == 0, err
+    assert "Ctrl+C" in err and "recording is kept" in err.replace("\n", " ")
+    assert names[-2:] == ["END_TEACH_MODE", "STOP_SCRIPT"]
+    rec = read_recording(out)
+    assert not rec.recovered and len(rec.stream("/tcp/pose")) > 50
+
+
 def test_replay_nothing_listening_is_one_line(tmp_path, ci_profile):
     skill = _line_skill(tmp_path)
     res = hrc("replay", str(skill), "--driver", "ur", "--host", unused_loopback(), "--profile", str(ci_profile))

@@ -249,3 +249,18 @@ def test_force_above_max_force_stops_teach_and_ends_freedrive(fake, tmp_path):
     assert res.stop_reason is not None and "force limit" in res.stop_reason
     assert res.duration < 1.5
     assert fake.names()[-2:] == ["END_TEACH_MODE", "STOP_SCRIPT"]
+
+
+@fake_args("--protective-stop-after-servo", "30")
+def test_protective_stop_ends_the_run_without_hanging(fake, profile):
+    arm = open_arm("ur", profile, host=fake.host)
+    limits = SafetyLimits.from_profile(profile)
+    t0 = time.monotonic()
+    with arm:
+        st = arm.state()
+        traj = min_jerk_move(st.pos, st.quat, st.pos + np.array([0.1, 0, 0]), st.quat, speed=0.05, min_duration=2.0, dt=arm.period)
+        res = ControlLoop(arm, limits, mode="servo").run(TrajectoryReference(traj))
+    assert time.monotonic() - t0 < 10.0
+    assert res.stop_reason is not None and "PROTECTIVE_STOP" in res.stop_reason, res.stop_reason
+    assert 30 <= res.samples <= 30 + 10
+    assert fake.names()[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]  # still stop, then stopScript

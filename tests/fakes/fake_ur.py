@@ -15,6 +15,7 @@ in teach mode (freedrive) a scripted "hand" guides the TCP along a minimum-jerk 
 
 Faults: ``--silent`` (RTDE accepts TCP, never answers), ``--die-after-servo N`` (process exits after
 the N-th servoL), ``--freeze-after-servo N`` (stops sending state, sockets stay open),
+``--protective-stop-after-servo N`` (safety mode PROTECTIVE_STOP), ``--robot-mode``, ``--safety-mode``,
 ``--no-dashboard``.
 
 This mirrors ur_rtde 1.6.5 internals (command ids, register hand-shake): a contract test pinned to it.
@@ -181,6 +182,9 @@ class Controller:
             if a.die_after_servo and self.servo_count >= a.die_after_servo:
                 self.log({"event": "last_packet", "t": self.last_sent})
                 os._exit(3)
+            if a.protective_stop_after_servo and self.servo_count >= a.protective_stop_after_servo:
+                self.safety_mode = 3
+                self.mode = "idle"
             if a.freeze_after_servo and self.servo_count >= a.freeze_after_servo and not self.frozen:
                 self.frozen = True
                 self.log({"event": "last_packet", "t": self.last_sent})
@@ -407,6 +411,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--no-dashboard", action="store_true")
     p.add_argument("--die-after-servo", type=int, default=0)
     p.add_argument("--freeze-after-servo", type=int, default=0)
+    p.add_argument("--protective-stop-after-servo", type=int, default=0)
     p.add_argument("--teach-move", default="0.2,0.1,-0.05")
     p.add_argument("--teach-duration", type=float, default=1.5)
     p.add_argument("--robot-mode", type=int, default=7, help="7 RUNNING, 5 IDLE, 3 POWER_OFF")
