@@ -185,3 +185,20 @@ def test_spec_parsing():
     for bad in ("bogus:/dev/x", "robotiq:", ""):
         with pytest.raises(InputError):
             parse_spec(bad)
+
+
+@pytest.mark.timeout(20)
+def test_unplugged_sensor_is_reported_not_hidden():
+    emu = FtEmulator("sri")
+    emu.start()
+    reader = _reader(emu)
+    reader.start()
+    try:
+        assert reader.wait_for_samples(5, 2.0)
+        last = reader.latest()
+        emu.stop()  # the "USB cable" goes: the pty's master side closes
+        assert _wait_for(lambda: reader.health.error is not None, 3.0)
+        assert "read failed" in reader.healthy() and not reader.health.connected
+        assert reader.latest().seq >= last.seq  # still the last good frame, nothing new invented
+    finally:
+        reader.close()
