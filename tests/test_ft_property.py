@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from hrc_cli.drivers.ft import robotiq, sri
 from hrc_cli.drivers.ft.framing import crc16_modbus, sum8
 
-SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def _robotiq_ok(raw: bytes) -> bool:

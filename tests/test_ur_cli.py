@@ -61,7 +61,7 @@ def test_teach_fit_replay_through_the_fake_ur(tmp_path, ci_profile):
     try:
         with FtEmulator("sri", wrench=ramp) as emu:
             res = hrc("teach", "--driver", "ur", "--host", fake.host, "--ft", f"sri:{emu.port}", "--profile", str(ci_profile),
-                      "--duration", "2.0", "-o", str(rec_path), "--json")
+                      "--duration", "1.7", "-o", str(rec_path), "--json")
         assert res.returncode == 0, res.stderr
         summary = json.loads(res.stdout)
         assert summary["stop_reason"] is None and summary["samples"] > 100, summary
