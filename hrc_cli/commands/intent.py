@@ -33,12 +33,16 @@ def record(
     n: Annotated[int, typer.Option("-n", min=1, help="Number of motions (episodes) to record.")] = 1200,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the episodes (one MCAP file each).")] = Path("recordings/slots"),
     seed: SeedOpt = 0,
+    render: Annotated[bool, typer.Option("--render", help="Also render the worker's body as RGB-D frames (160x120, 30 Hz) for HandNet.")] = False,
+    jobs: Annotated[int, typer.Option(min=1, help="--render: parallel rendering processes.")] = 1,
     profile: ProfileOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Record labelled hand reaches (30 Hz positions in m on /worker/hand, slot label in metadata).
 
+    With --render each reach also gets /camera/color (rgb8) and /camera/depth (16UC1, mm) images.
     Example: hrc intent record --driver sim --task slots -n 1200 -o recordings/slots/ --seed 0
+    Example: hrc intent record --render --jobs 2 -n 600 -o recordings/slots-rgbd/
     """
     from hrc_cli.drivers.sim.worker import SimulatedWorker, WorkerParams, slots_from_profile
     from hrc_cli.intent.lstm.data import from_motions, write_episodes
@@ -56,8 +60,13 @@ def record(
     worker = SimulatedWorker(slots, WorkerParams.from_profile(prof), seed=seed)
     motions = worker.dataset(n)
     meta = {"n_slots": len(slots), "seed": seed, "profile": prof.name, "rate_hz": worker.params.rate_hz}
-    with ui.progress("recording motions", total=n) as advance:
-        paths = write_episodes(out, from_motions(motions), meta, progress=advance)
+    if render:
+        from hrc_cli.commands.intent_handnet import record_rendered
+
+        paths = record_rendered(ui, prof, from_motions(motions), slots, out, seed, meta, jobs)
+    else:
+        with ui.progress("recording motions", total=n) as advance:
+            paths = write_episodes(out, from_motions(motions), meta, progress=advance)
     counts = np.bincount([m.slot for m in motions], minlength=len(slots) + 1)[1:]
     lengths = np.array([len(m.t) for m in motions])
     ui.table(f"{n} motions → {out}", ["slot", "motions", "mean duration (s)"],
@@ -75,14 +84,23 @@ def train_cmd(
     epochs: Annotated[int | None, typer.Option(help="Maximum epochs [default: profile [lstm] max_epochs].")] = None,
     minutes: Annotated[float | None, typer.Option(help="Wall-clock limit of training in minutes [default: [lstm] max_minutes].")] = None,
     threads: Annotated[int | None, typer.Option(help="CPU threads for torch [default: [lstm] threads, 1; 0 = torch default].")] = None,
+    net: Annotated[str, typer.Option(help="Network: optinet (hand positions) or handnet (RGB-D frames, needs --render data).")] = "optinet",
     seed: SeedOpt = 0,
     profile: ProfileOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
-    """Train OptiNet (Eqs. 4-6, RMSprop 1e-4, batch 20, early stop after 40 epochs) and plot the validation curve.
+    """Train OptiNet or HandNet (Eqs. 4-6, RMSprop 1e-4, batch 20, early stop after 40 epochs) and plot the validation curve.
 
     Example: hrc intent train recordings/slots/ -o models/optinet.pt
+    Example: hrc intent train recordings/slots-rgbd/ --net handnet -o models/handnet.pt
     """
+    if net not in ("optinet", "handnet"):
+        raise InputError(f"--net {net}: expected optinet or handnet")
+    if net == "handnet":
+        from hrc_cli.commands.intent_handnet import train_handnet_cmd
+
+        train_handnet_cmd(Ui(json_mode=json_out), _profile(profile), data, out, holdout, epochs, minutes, threads, seed)
+        return
     from hrc_cli.intent.lstm import require_torch
     from hrc_cli.intent.lstm.data import dataset_files, load_dataset
     from hrc_cli.intent.lstm.train import TrainParams, model_extra, plot_history, train
@@ -120,13 +138,25 @@ def eval_cmd(
     data: Annotated[Path, typer.Argument(help="Dataset folder of MCAP episodes; motions the model trained on are skipped.")],
     fig: Annotated[Path | None, typer.Option(help="Accuracy-vs-progress figure (PNG) [default: beside the model].")] = None,
     stride: Annotated[int | None, typer.Option(min=1, help="Test subsampling: every k-th 30 Hz sample [default: the model's, 7].")] = None,
+    with_model: Annotated[list[Path] | None, typer.Option("--with", help="Another model (OptiNet or HandNet) on the same episodes and figure (Fig. 7).")] = None,
     profile: ProfileOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Accuracy after 25/50/75/100 % of each motion, the four confusion matrices (Fig. 6) and Fig. 7.
 
     Example: hrc intent eval models/optinet.pt recordings/slots/
+    Example: hrc intent eval models/handnet.pt recordings/slots-rgbd/ --with models/optinet-rgbd.pt
     """
+    from hrc_cli.intent.lstm import require_torch
+
+    require_torch()
+    from hrc_cli.intent.lstm.handnet import model_format
+
+    if with_model or model_format(model) == "hrc-handnet":
+        from hrc_cli.commands.intent_handnet import eval_models
+
+        eval_models(Ui(json_mode=json_out), [model, *(with_model or [])], data, fig, stride)
+        return
     from hrc_cli.intent.lstm import require_torch
     from hrc_cli.intent.lstm.data import Dataset, load_dataset
     from hrc_cli.intent.lstm.evaluate import SHARES_REPORTED, evaluate, plot_accuracy, plot_confusion
@@ -183,6 +213,15 @@ def robot_demos(
         paths = record_robot_demos(prof, out, seed=seed, progress=advance)
     ui.info("robot demonstrations → " + ", ".join(str(p) for p in paths))
     ui.result({"files": paths, "profile": prof.name, "seed": seed})
+
+
+def _add_handnet_commands() -> None:
+    from hrc_cli.commands.intent_handnet import add_commands
+
+    add_commands(app)
+
+
+_add_handnet_commands()
 
 
 def register(root: typer.Typer) -> None:

@@ -223,3 +223,87 @@ def decode(schema: str, data: bytes) -> Decoded:
     doubles_at = off
     values = take(f"{k}d", 8) if k else ()
     return Decoded(sec, nanosec, frame_id, names, tuple(values), doubles_at, le)
+
+
+# --- sensor_msgs/msg/Image (variable size: not a fixed Layout) -----------------------------------------
+
+IMAGE = "sensor_msgs/msg/Image"
+IMAGE_SCHEMA_TEXT = _concat(
+    "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\n"
+    "uint32 step\nuint8[] data\n",
+    _HDR_DEPS,
+)
+#: image encodings the writer and reader handle: name -> (numpy dtype, channels)
+IMAGE_ENCODINGS: dict[str, tuple[str, int]] = {
+    "rgb8": ("u1", 3), "bgr8": ("u1", 3), "mono8": ("u1", 1), "16UC1": ("<u2", 1), "32FC1": ("<f4", 1),
+}
+
+
+def encode_image(sec: int, nanosec: int, frame_id: str, array: object, encoding: str) -> bytes:
+    """One little-endian CDR ``sensor_msgs/msg/Image``: (H, W) or (H, W, C) array in ``encoding``."""
+    import numpy as np
+
+    if encoding not in IMAGE_ENCODINGS:
+        raise ValueError(f"image encoding {encoding!r} not supported ({', '.join(IMAGE_ENCODINGS)})")
+    dtype, ch = IMAGE_ENCODINGS[encoding]
+    a = np.ascontiguousarray(array, dtype=dtype)
+    if a.ndim == 2:
+        a = a[:, :, None]
+    if a.ndim != 3 or a.shape[2] != ch:
+        raise ValueError(f"{encoding} image needs shape (H, W{', ' + str(ch) if ch > 1 else ''}), got {np.shape(array)}")
+    h, w = a.shape[:2]
+    buf = bytearray(struct.pack("<iI", sec, nanosec))
+    _string(buf, frame_id)
+    buf += b"\x00" * (_align(len(buf), 4) - len(buf))
+    buf += struct.pack("<II", h, w)
+    _string(buf, encoding)
+    buf += struct.pack("<B", 0)
+    buf += b"\x00" * (_align(len(buf), 4) - len(buf))
+    raw = a.tobytes()
+    buf += struct.pack("<II", w * ch * a.dtype.itemsize, len(raw))
+    return ENCAP_LE + bytes(buf) + raw
+
+
+def decode_image(data: bytes) -> tuple[int, int, str, object]:
+    """Decode a CDR ``sensor_msgs/msg/Image`` → (sec, nanosec, encoding, array (H, W[, C]))."""
+    import numpy as np
+
+    if len(data) < 4 or data[0] != 0 or data[1] != 1:
+        raise CdrError("not little-endian plain CDR (bad encapsulation header)")
+    body = memoryview(data)[4:]
+    off = 0
+
+    def take(fmt: str, size: int) -> tuple:
+        nonlocal off
+        off = _align(off, size)
+        n = struct.calcsize("<" + fmt)
+        if off + n > len(body):
+            raise CdrError("image message too short")
+        out = struct.unpack_from("<" + fmt, body, off)
+        off += n
+        return out
+
+    def string() -> str:
+        nonlocal off
+        (n,) = take("I", 4)
+        if n == 0 or off + n > len(body):
+            raise CdrError("bad string length")
+        raw = bytes(body[off : off + n - 1])
+        off += n
+        return raw.decode(errors="replace")
+
+    sec, nanosec = take("iI", 4)
+    string()  # frame id
+    h, w = take("II", 4)
+    encoding = string()
+    (big,) = take("B", 1)
+    step, n = take("II", 4)
+    if encoding not in IMAGE_ENCODINGS:
+        raise CdrError(f"image encoding {encoding!r} not supported")
+    dtype, ch = IMAGE_ENCODINGS[encoding]
+    itemsize = np.dtype(dtype).itemsize
+    if big or step != w * ch * itemsize or n != h * step or off + n > len(body):
+        raise CdrError(f"image {w}x{h} {encoding}: inconsistent step/size")
+    arr = np.frombuffer(body[off : off + n], dtype=dtype).reshape(h, w, ch) if ch > 1 else \
+        np.frombuffer(body[off : off + n], dtype=dtype).reshape(h, w)
+    return sec, nanosec, encoding, arr

@@ -163,6 +163,45 @@ class RecordingWriter:
             raise ValueError(f"{topic}: expected the names {list(tp.names)}, got {list(values)}") from None
         self._put(topic, "scalars", t, vals)
 
+    def image(self, topic: str, t: float, array: np.ndarray, encoding: str = "rgb8") -> None:
+        """``sensor_msgs/msg/Image``: an (H, W[, C]) array in ``encoding`` (``rgb8``, ``16UC1``, ``32FC1`` …).
+
+        Readers of pose/twist/wrench/scalars skip image topics; read them with :func:`read_images`.
+        """
+        tp = self._topics.get(topic)
+        if tp is None:
+            if self._closed:
+                raise ValueError(f"recording {self.path} is closed")
+            sid = self._schema_ids.get(cdr.IMAGE)
+            if sid is None:
+                sid = self._mcap.add_schema(cdr.IMAGE, "ros2msg", cdr.IMAGE_SCHEMA_TEXT.encode())
+                self._schema_ids[cdr.IMAGE] = sid
+            state = self._mcap.add_channel(topic, "cdr", sid)
+            tp = _Topic(state, "image", cdr.layout(cdr.POSE))  # layout unused: images are variable size
+            self._topics[topic] = tp
+        elif tp.kind != "image":
+            raise ValueError(f"{topic} already records {tp.kind} messages, not image")
+        ns = round(t * 1e9)
+        if ns < 0:
+            raise ValueError(f"{topic}: cannot record t={t!r} (t must be >= 0 s)")
+        sec, nsec = divmod(ns, _NS)
+        payload = cdr.encode_image(sec, nsec, self._topic_frames.get(topic, self._frame), array, encoding)
+        channel_id = struct.unpack_from("<H", tp.head, 9)[0]
+        head = struct.pack("<BQHIQQ", 5, len(payload) + MESSAGE_OVERHEAD - 9, channel_id, tp.seq, ns, ns)
+        t0 = self._chunk_t0
+        if t0 is None:
+            self._chunk_t0 = ns
+        elif ns - t0 >= self._flush_ns or len(self._mcap.buf) > _MAX_CHUNK_BYTES:
+            self._mcap.flush_chunk()
+            self._chunk_t0 = ns
+        buf = self._mcap.buf
+        tp.index.append(ns)
+        tp.index.append(len(buf))
+        buf += head
+        buf += payload
+        tp.seq = (tp.seq + 1) & 0xFFFFFFFF
+        self.messages += 1
+
     def flush(self) -> None:
         """Write the chunk in progress now and wait until it is with the OS (the writer also closes a
         chunk every ``flush_period_s`` of recorded time, without waiting)."""
@@ -442,6 +481,46 @@ def read_recording(path: str | Path) -> Recording:
     elif not sc.intact:
         rec.warnings.insert(0, f"{path.name}: all data read, but the summary/footer at the end is damaged")
     return rec
+
+
+def read_images(path: str | Path, topics: Sequence[str] | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The ``sensor_msgs/msg/Image`` topics of a recording: topic -> (t (N,) s, frames (N, H, W[, C])).
+
+    All frames of one topic must have the same size and encoding; a truncated file gives the frames
+    of its complete chunks. ``topics`` limits which are decoded.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+        sc = scan(data)
+    except FileNotFoundError:
+        raise InputError(f"recording not found: {path}") from None
+    except (OSError, NotMcap, struct.error, ValueError, IndexError) as exc:
+        raise InputError(f"{path}: not a readable MCAP recording ({exc})") from None
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    raw = sc.data
+    for cid in sorted(sc.channels):
+        ch = sc.channels[cid]
+        schema = sc.schemas.get(ch.schema_id)
+        if schema is None or schema.name not in (cdr.IMAGE, "sensor_msgs/Image") or ch.message_encoding != "cdr":
+            continue
+        if topics is not None and ch.topic not in topics:
+            continue
+        offs = np.sort(sc.offsets.get(cid, np.zeros(0, np.int64)))
+        times, frames = [], []
+        for o in offs.tolist():
+            (length,) = struct.unpack_from("<Q", raw, o + 1)
+            a, b = o + MESSAGE_OVERHEAD, o + 9 + length
+            try:
+                sec, nsec, _enc, arr = cdr.decode_image(bytes(raw[a:b]))
+            except cdr.CdrError as exc:
+                raise InputError(f"{path}: topic {ch.topic}: {exc}") from None
+            times.append(sec + nsec * 1e-9)
+            frames.append(arr)
+        if frames and len({f.shape for f in frames}) != 1:
+            raise InputError(f"{path}: topic {ch.topic}: frames of different sizes")
+        out[ch.topic] = (np.array(times), np.stack(frames) if frames else np.zeros((0, 0, 0)))
+    return out
 
 
 def _decode_stream(topic: str, schema: str, data: bytes, u8: np.ndarray, offs: np.ndarray) -> Stream:
