@@ -214,9 +214,10 @@ class SimArm(Arm):
         self._pinv = np.zeros((self.model.nv, 6))
         self._pinv_age = 0
         self._dt = float(self.model.opt.timestep)
-        self._ctrl_base = np.zeros(self._nu)
-        self._ctrl_rate = np.zeros(self._nu)
+        self._ctrl_sub: list[list[float]] = []
         self._ramp = False
+        self._op_seen: object = None
+        self._op_fast: Any = None
         self._pinv_every = max(1, int(_PINV_AGE / self._period + 1e-9))
         self._qbuf1 = np.zeros(4)
         self._qbuf2 = np.zeros(4)
@@ -441,34 +442,46 @@ class SimArm(Arm):
             d.time += self._period
             self._step += 1
             return
-        op = None if isinstance(self.operator, NullOperator) else self.operator
+        op = self.operator
+        if op is not self._op_seen:
+            self._op_seen = op
+            self._op_fast = _fast_wrench(op)
+        fast = self._op_fast
+        if isinstance(op, NullOperator):
+            op = None
         hs = self.handle_site
         xfrc = self._xfrc_h
         vel6, quat4 = self._hvel6, self._hquat4
         hpos, hmat = self._hpos, self._hmat
-        dt = self._dt
         for k in range(self.n_sub):
             if k:
                 mujoco.mj_step1(m, d)
                 if self._ramp:
-                    np.add(self._ctrl_base, self._ctrl_rate * (k * dt), out=d.ctrl)
+                    d.ctrl[:] = self._ctrl_sub[k]
             else:
                 self._ramp = False
                 self._control()
             if op is not None:
                 mujoco.mju_mat2Quat(quat4, hmat)
                 mujoco.mj_objectVelocity(m, d, _SITE, hs, vel6, 0)
-                w, x, y, z = quat4.tolist()
-                v = vel6.tolist()
                 try:
-                    f, tau = op.wrench(
-                        d.time, hpos.copy(), np.array((x, y, z, w)), np.array(v[3:]), np.array(v[:3])
-                    )
-                    xfrc[:3] = f
-                    xfrc[3:] = tau
-                    a0, a1, a2, a3, a4, a5 = xfrc.tolist()
-                    if not math.isfinite(a0 + a1 + a2 + a3 + a4 + a5):
-                        xfrc[:] = 0.0
+                    if fast is not None:  # the operator's float path: no arrays per substep
+                        out = fast(d.time, hpos.tolist(), quat4.tolist(), vel6.tolist())
+                        ok = math.isfinite(out[0] + out[1] + out[2] + out[3] + out[4] + out[5])
+                        xfrc[:] = out if ok else 0.0
+                    else:
+                        w, x, y, z = quat4.tolist()
+                        v = vel6.tolist()
+                        f, tau = op.wrench(
+                            d.time, hpos.copy(), np.array((x, y, z, w)), np.array(v[3:]), np.array(v[:3])
+                        )
+                        xfrc[:3] = f
+                        xfrc[3:] = tau
+                        a0, a1, a2, a3, a4, a5 = xfrc.tolist()
+                        ok = math.isfinite(a0 + a1 + a2 + a3 + a4 + a5)
+                        if not ok:
+                            xfrc[:] = 0.0
+                    if not ok:
                         self._fault = "operator model returned a non-finite wrench"
                 except Exception as exc:  # any operator failure is a fault, not a crash
                     xfrc[:] = 0.0
@@ -686,9 +699,11 @@ class SimArm(Arm):
             out.append(t + ffg[j] * v)
             rate.append(v)
         d.ctrl[:] = out
-        self._ctrl_base[:] = out
-        self._ctrl_rate[:] = rate
         self._ramp = any(rate)
+        if self._ramp:  # targets of substeps 1..n-1: base + rate * (k dt), as floats once per period
+            dt = self._dt
+            self._ctrl_sub = [out] + [[b + r * (k * dt) for b, r in zip(out, rate, strict=True)]
+                                      for k in range(1, self.n_sub)]
 
     def _pose_error(self) -> tuple[float, float, float, float, float, float]:
         """``[p* - p; rotvec(q* conj(q))]`` of the TCP (world frame, m and rad), scalar arithmetic."""
@@ -876,6 +891,18 @@ _SITE = int(mujoco.mjtObj.mjOBJ_SITE)
 _PINV_AGE = 0.008  # s
 _SAT = tuple(0.999 * t for t in TORQUE_LIMIT)
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+def _fast_wrench(op: object) -> Any:
+    """The operator's ``wrench_fast(t, pos, quat_wxyz, vel6) -> 6 floats`` when it is the same model as
+    its ``wrench`` (defined by the same class: a subclass that overrides only ``wrench`` keeps it), else None."""
+    fast = getattr(op, "wrench_fast", None)
+    if fast is None:
+        return None
+    for cls in type(op).__mro__:
+        if "wrench" in cls.__dict__ or "wrench_fast" in cls.__dict__:
+            return fast if "wrench" in cls.__dict__ and "wrench_fast" in cls.__dict__ else None
+    return None
 
 
 def _rotvec_wxyz(q_to: np.ndarray, q_from: np.ndarray) -> np.ndarray:

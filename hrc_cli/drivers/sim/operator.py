@@ -116,6 +116,17 @@ class _Tremor:
         )
 
 
+def _floats(v: np.ndarray | list[float] | tuple[float, ...]) -> list[float]:
+    """A 3- or 4-vector as a list of Python floats (``ndarray.tolist`` is the fast way)."""
+    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
+
+
+def _wxyz(q: np.ndarray | list[float] | tuple[float, ...]) -> list[float]:
+    """An ``(x, y, z, w)`` quaternion as a ``[w, x, y, z]`` list (MuJoCo's order)."""
+    x, y, z, w = _floats(q)
+    return [w, x, y, z]
+
+
 def _quat_matrix(q: np.ndarray) -> np.ndarray:
     x, y, z, w = (float(v) for v in q)
     return np.array([
@@ -131,23 +142,6 @@ def _clamp_norm(x: float, y: float, z: float, limit: float) -> tuple[float, floa
         f = limit / n
         return x * f, y * f, z * f
     return x, y, z
-
-
-def _rot_error(q_to: list[float], q: list[float]) -> tuple[float, float, float]:
-    """Rotation vector of ``q_to * conj(q)`` (rad, base frame), scalar math."""
-    ax, ay, az, aw = q_to
-    bx, by, bz, bw = -q[0], -q[1], -q[2], q[3]
-    x = aw * bx + ax * bw + ay * bz - az * by
-    y = aw * by - ax * bz + ay * bw + az * bx
-    z = aw * bz + ax * by - ay * bx + az * bw
-    w = aw * bw - ax * bx - ay * by - az * bz
-    if w < 0.0:
-        x, y, z, w = -x, -y, -z, -w
-    n = math.sqrt(x * x + y * y + z * z)
-    if n < 1e-12:
-        return 2.0 * x, 2.0 * y, 2.0 * z
-    f = 2.0 * math.atan2(n, w) / n
-    return x * f, y * f, z * f
 
 
 class PlannedOperator:
@@ -188,6 +182,10 @@ class PlannedOperator:
         self._tau = 0.0
         self._rate = 1.0
         self._t_last: float | None = None
+        self._cur_rate = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # intended velocities times the clock rate
+        p = self.p
+        self._gains = (p.stiffness, p.damping, p.rot_stiffness, p.rot_damping, p.max_force, p.max_torque,
+                       p.update_period - 1e-9)
         self._j = 0  # index of the robot's projection on the path
         self._force = (0.0, 0.0, 0.0)
         self._torque = (0.0, 0.0, 0.0)
@@ -217,39 +215,68 @@ class PlannedOperator:
     def wrench(
         self, t: float, pos: np.ndarray, quat: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        p = self.p
-        px, py, pz = pos.tolist() if isinstance(pos, np.ndarray) else pos
-        t = float(t)
+        f = self.wrench_fast(float(t), _floats(pos), _wxyz(quat), [*_floats(ang_vel), *_floats(lin_vel)])
+        return np.array(f[:3]), np.array(f[3:])
+
+    def wrench_fast(
+        self, t: float, pos: list[float], quat_wxyz: list[float], vel6: list[float]
+    ) -> tuple[float, float, float, float, float, float]:
+        """:meth:`wrench` on plain floats, what ``SimArm`` calls every substep (same arithmetic, no arrays).
+
+        ``pos`` (m), ``quat_wxyz`` (MuJoCo order), ``vel6`` = angular then linear velocity (MuJoCo's
+        ``mj_objectVelocity`` order); returns force (N) then torque (N·m).
+        """
+        px, py, pz = pos
         if not self._anchored:
-            self.anchor(np.asarray(pos, dtype=float), np.asarray(quat, dtype=float))
+            qw, qx, qy, qz = quat_wxyz
+            self.anchor(np.array(pos), np.array((qx, qy, qz, qw)))
         if self._t_last is None:
             self._t_last = t
             self._intend()
-        dt = t - self._t_last
-        if dt >= p.update_period - 1e-9:  # the person's pace and intended pose update at this rate
-            self._advance_clock(dt, px, py, pz)
+        k, d, kr, dr, max_f, max_t, upd = self._gains
+        if t - self._t_last >= upd:  # the person's pace and intended pose update at this rate
+            self._advance_clock(t - self._t_last, px, py, pz)
             self._t_last = t
             self._intend()
-        hp, hv, qh, wh = self._cur
-        rate = self._rate
-        tp, tv = self._tremor.at(t)
-        vx, vy, vz = lin_vel.tolist() if isinstance(lin_vel, np.ndarray) else lin_vel
-        k, d = p.stiffness, p.damping
-        fx = k * (hp[0] + tp[0] - px) + d * (hv[0] * rate + tv[0] - vx)
-        fy = k * (hp[1] + tp[1] - py) + d * (hv[1] * rate + tv[1] - vy)
-        fz = k * (hp[2] + tp[2] - pz) + d * (hv[2] * rate + tv[2] - vz)
-        fx, fy, fz = _clamp_norm(fx, fy, fz, p.max_force)
-        q = quat.tolist() if isinstance(quat, np.ndarray) else list(quat)
-        ex, ey, ez = _rot_error(qh, q)
-        wx, wy, wz = ang_vel.tolist() if isinstance(ang_vel, np.ndarray) else ang_vel
-        kr, dr = p.rot_stiffness, p.rot_damping
-        tx = kr * ex + dr * (wh[0] * rate - wx)
-        ty = kr * ey + dr * (wh[1] * rate - wy)
-        tz = kr * ez + dr * (wh[2] * rate - wz)
-        tx, ty, tz = _clamp_norm(tx, ty, tz, p.max_torque)
+        hp, _hv, qh, _wh = self._cur
+        hv, wh = self._cur_rate
+        # tremor (see _Tremor.at), inlined
+        tr = self._tremor
+        f = (t / tr.dt) % tr.n
+        i = int(f)
+        w = f - i
+        a, b = tr.pos[i], tr.pos[i + 1]
+        c, e = tr.vel[i], tr.vel[i + 1]
+        wx, wy, wz, vx, vy, vz = vel6
+        fx = k * (hp[0] + (a[0] + w * (b[0] - a[0])) - px) + d * (hv[0] + (c[0] + w * (e[0] - c[0])) - vx)
+        fy = k * (hp[1] + (a[1] + w * (b[1] - a[1])) - py) + d * (hv[1] + (c[1] + w * (e[1] - c[1])) - vy)
+        fz = k * (hp[2] + (a[2] + w * (b[2] - a[2])) - pz) + d * (hv[2] + (c[2] + w * (e[2] - c[2])) - vz)
+        n = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if n > max_f:
+            s = max_f / n
+            fx, fy, fz = fx * s, fy * s, fz * s
+        # T: rotation vector of q_h conj(q) (base frame), then the damper on the angular velocity
+        ax, ay, az, aw = qh
+        bw, bx, by, bz = quat_wxyz
+        bx, by, bz = -bx, -by, -bz
+        x = aw * bx + ax * bw + ay * bz - az * by
+        y = aw * by - ax * bz + ay * bw + az * bx
+        z = aw * bz + ax * by - ay * bx + az * bw
+        q4 = aw * bw - ax * bx - ay * by - az * bz
+        if q4 < 0.0:
+            x, y, z, q4 = -x, -y, -z, -q4
+        n = math.sqrt(x * x + y * y + z * z)
+        s = 2.0 if n < 1e-12 else 2.0 * math.atan2(n, q4) / n
+        tx = kr * (x * s) + dr * (wh[0] - wx)
+        ty = kr * (y * s) + dr * (wh[1] - wy)
+        tz = kr * (z * s) + dr * (wh[2] - wz)
+        n = math.sqrt(tx * tx + ty * ty + tz * tz)
+        if n > max_t:
+            s = max_t / n
+            tx, ty, tz = tx * s, ty * s, tz * s
         self._force = (fx, fy, fz)
         self._torque = (tx, ty, tz)
-        return np.array(self._force), np.array(self._torque)
+        return fx, fy, fz, tx, ty, tz
 
     def ground_truth(self, t: float) -> dict[str, np.ndarray | float]:
         """At the operator's current clock: intended pose (no tremor), velocity, intention, progress, wrench.
@@ -262,14 +289,15 @@ class PlannedOperator:
         i, w = self._index()
         plan = self.plan
         assert plan is not None
-        hp, hv, qh, wh = self._cur  # the intended pose of the last update (what the spring pulls to)
+        hp, _hv, qh, _wh = self._cur  # the intended pose of the last update (what the spring pulls to)
+        hv, wh = self._cur_rate
         rate = self._rate
         inv_len = 1.0 / max(plan.length, 1e-12)
         return {
             "pos": np.array(hp),
             "quat": np.array(qh),
-            "lin_vel": np.array((hv[0] * rate, hv[1] * rate, hv[2] * rate)),
-            "ang_vel": np.array((wh[0] * rate, wh[1] * rate, wh[2] * rate)),
+            "lin_vel": np.array(hv),
+            "ang_vel": np.array(wh),
             "intention": float(self._tab["c"][i + 1 if w > 0.5 else i]),
             "progress": self._lerp1("s", i, w) * inv_len,
             "robot_progress": self._progress_robot * inv_len,
@@ -303,6 +331,8 @@ class PlannedOperator:
     def _intend(self) -> None:
         i, w = self._index()
         self._cur = (self._lerp3("p", i, w), self._lerp3("v", i, w), self._quat(i, w), self._lerp3("w", i, w))
+        hv, wh, rate = self._cur[1], self._cur[3], self._rate
+        self._cur_rate = ((hv[0] * rate, hv[1] * rate, hv[2] * rate), (wh[0] * rate, wh[1] * rate, wh[2] * rate))
 
     def _index(self) -> tuple[int, float]:
         assert self.plan is not None
@@ -401,9 +431,15 @@ class FollowingOperator:
     def wrench(
         self, t: float, pos: np.ndarray, quat: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
+        f = self.wrench_fast(float(t), _floats(pos), _wxyz(quat), [*_floats(ang_vel), *_floats(lin_vel)])
+        return np.array(f[:3]), np.zeros(3)
+
+    def wrench_fast(
+        self, t: float, pos: list[float], quat_wxyz: list[float], vel6: list[float]
+    ) -> tuple[float, float, float, float, float, float]:
+        """:meth:`wrench` on plain floats (see :meth:`PlannedOperator.wrench_fast`); the torque is zero."""
         p = self.p
-        px, py, pz = pos.tolist() if isinstance(pos, np.ndarray) else pos
-        t = float(t)
+        px, py, pz = pos
         h = self._h
         if h is None or self._t_last is None:
             h = self._h = [px, py, pz]
@@ -416,13 +452,13 @@ class FollowingOperator:
             h = self._h = [nx, ny, nz]
             self._t_last = t
         tp, tv = self._tremor.at(t)
-        vx, vy, vz = lin_vel.tolist() if isinstance(lin_vel, np.ndarray) else lin_vel
+        vx, vy, vz = vel6[3], vel6[4], vel6[5]
         k, d, hv = p.follow_stiffness, p.damping * 0.25, self._hv
         fx = k * (h[0] + tp[0] - px) + d * (hv[0] + tv[0] - vx)
         fy = k * (h[1] + tp[1] - py) + d * (hv[1] + tv[1] - vy)
         fz = k * (h[2] + tp[2] - pz) + d * (hv[2] + tv[2] - vz)
-        self._force = _clamp_norm(fx, fy, fz, p.follow_max_force)
-        return np.array(self._force), np.zeros(3)
+        f = self._force = _clamp_norm(fx, fy, fz, p.follow_max_force)
+        return f[0], f[1], f[2], 0.0, 0.0, 0.0
 
     def ground_truth(self, t: float) -> dict[str, np.ndarray | float]:
         """Only the applied wrench and the hand's lag point (``hand_pos``): a passive hand has no plan,
