@@ -214,7 +214,14 @@ def test_shipped_profiles_build_plans():
         speed = np.linalg.norm(plan.vel, axis=1)
         assert speed.max() < 0.5, name  # within [safety] max_tcp_speed
     cw = scenarios.make_plan(load_profile("default"), seed=0)
-    np.testing.assert_allclose(cw.pos[0], [-0.126751, -0.630049, 0.510334], atol=1e-9)
-    np.testing.assert_allclose(cw.pos[-1], [0.142561, -0.62661, 0.510393], atol=1e-6)
+    # written for the TCP (the plate centre, seed 000 Fig. 6's coordinates); the hand holds the handle
+    # 0.46 m along the tool's x axis and turns with it
+    np.testing.assert_allclose(cw.tcp_pos[0], [-0.126751, -0.630049, 0.510334], atol=1e-9)
+    np.testing.assert_allclose(cw.tcp_pos[-1], [0.142561, -0.62661, 0.510393], atol=1e-6)
+    np.testing.assert_allclose(cw.pos[0], [-0.126751 + 0.46, -0.630049, 0.510334], atol=1e-9)
+    yaw = math.radians(20.0)
+    np.testing.assert_allclose(cw.pos[-1], np.array([0.142561, -0.62661, 0.510393]) + 0.46 * np.array(
+        [math.cos(yaw), math.sin(yaw), 0.0]), atol=1e-4)
+    np.testing.assert_allclose(cw.path_pos[[0, -1]], cw.pos[[0, -1]], atol=1e-6)  # the hand's path too
     turn = 2 * math.degrees(math.acos(min(1.0, abs(float(np.dot(cw.quat[0], cw.quat[-1]))))))
     assert turn == pytest.approx(20.0, abs=0.1)

@@ -211,10 +211,11 @@ def test_ft_reads_the_applied_wrench_within_noise(profile):
 def test_ft_handle_weight_is_compensated_at_any_orientation(profile):
     arm = _arm(profile, seed=2)
     s0 = arm.state()
-    tilt = np.array([math.sin(math.radians(25)), 0.0, 0.0, math.cos(math.radians(25))])  # 50° about x
+    # -50° about x (at the curtain wall's home, seed 000's start, +50° would stretch the arm out of reach)
+    tilt = np.array([math.sin(math.radians(-25)), 0.0, 0.0, math.cos(math.radians(-25))])
     for k in range(500):
         u = min(k / 400, 1.0)
-        a = math.radians(50) * (10 * u**3 - 15 * u**4 + 6 * u**5)
+        a = math.radians(-50) * (10 * u**3 - 15 * u**4 + 6 * u**5)
         arm.servo_pose(s0.pos, _rot_times(np.array([math.sin(a / 2), 0.0, 0.0, math.cos(a / 2)]), s0.quat))
         arm.wait_period()
     goal = _rot_times(tilt, s0.quat)

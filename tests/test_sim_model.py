@@ -15,6 +15,7 @@ from hrc_cli.drivers.sim.model import (
     DH_D,
     LINK_MASS,
     TASKS,
+    grip_offset,
     groove_walls,
     load_model,
     slot_walls,
@@ -87,6 +88,24 @@ def test_home_puts_the_tool_at_the_task_start(profile, task):
     np.testing.assert_allclose(d.site_xmat[sm.site["flange"]].reshape(3, 3)[:, 2], [0, 0, -1], atol=1e-6)
     # elbow up: the elbow joint is above the shoulder
     assert d.xpos[3][2] > d.xpos[2][2]
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_site_offsets_match_the_compiled_model(profile, task):
+    """grip_offset (the TCP plan -> hand plan offset of [scenario] frame = "tcp") is the model's geometry."""
+    sm = load_model(profile, task)
+    d = _forward(sm, sm.home_q)
+    rot = d.site_xmat[sm.site["flange"]].reshape(3, 3)
+    for site in ("flange", "tool", "handle"):
+        np.testing.assert_allclose(d.site_xmat[sm.site[site]].reshape(3, 3), rot, atol=1e-12)  # one frame orientation
+        local = rot.T @ (d.site_xpos[sm.site["handle"]] - d.site_xpos[sm.site[site]])
+        np.testing.assert_allclose(grip_offset(sm.task, site), local, atol=1e-9)
+    np.testing.assert_allclose(grip_offset(sm.task), grip_offset(sm.task, sm.task.tcp))
+
+
+def test_tcp_default_depends_on_the_task(profile):
+    """The curtain wall reports the plate centre (seed 000's coordinates); rod and slots the grip point."""
+    assert {t: task_from_profile(profile, t).tcp for t in TASKS} == {"curtain-wall": "tool", "rod": "handle", "slots": "handle"}
 
 
 def test_curtain_wall_plate_and_handle(profile):

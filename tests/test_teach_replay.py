@@ -17,12 +17,19 @@ from mcap_ros2.decoder import DecoderFactory
 
 from hrc_cli.control.runs import replay_run, teach_run
 from hrc_cli.drivers.sim.arm import FtParams
+from hrc_cli.drivers.sim.model import grip_offset, task_from_profile
+from hrc_cli.drivers.sim.plan import rotate
 from hrc_cli.io.profiles import load_profile
 from hrc_cli.io.recording import read_recording
 from hrc_cli.io.skillfile import save_skill
 from hrc_cli.motion.dmp import CartesianDMP, DmpParams
 
 REPO = Path(__file__).resolve().parents[1]
+#: seed 000 Fig. 6: the teach trajectory's start and end in the robot's TCP coordinates (m)
+PAPER_START = np.array([-0.126751, -0.630049, 0.510334])
+PAPER_END = np.array([0.142561, -0.62661, 0.510393])
+#: seed 000 Table 1 case 1: a new goal (m), used for the replay through the CLI
+TABLE1_GOAL = "0.06845,-0.42873,0.34407"
 TOPICS = {
     "/tcp/pose": "geometry_msgs/msg/PoseStamped",
     "/tcp/twist": "geometry_msgs/msg/TwistStamped",
@@ -50,16 +57,23 @@ def test_teach_records_the_operator_guiding_the_arm(taught):
     pose = rec.stream("/tcp/pose")
     assert len(pose) == summary["samples"]
     assert np.all(np.diff(pose.t) > 0)
-    # the curtain wall moved the seed-000 Fig. 6 displacement (start -> end) and turned 20 degrees
-    disp = pose.pos[-1] - pose.pos[0]
-    np.testing.assert_allclose(disp, np.array([0.142561, -0.62661, 0.510393]) - [-0.126751, -0.630049, 0.510334], atol=0.003)
+    # the curtain wall (TCP = plate centre) went from seed 000 Fig. 6's start to its end and turned 20°
+    np.testing.assert_allclose(pose.pos[0], PAPER_START, atol=1e-5)
+    np.testing.assert_allclose(pose.pos[-1], PAPER_END, atol=0.003)
     q0, q1 = pose.quat[0], pose.quat[-1]
     turn = np.degrees(2 * np.arccos(min(1.0, abs(float(np.dot(q0, q1))))))
     assert turn == pytest.approx(20.0, abs=1.0)
-    # ground truth: the hand led, the arm followed within a centimetre or two
+    assert np.ptp(pose.pos[:, 2]) > 0.02  # lifted on the way (a human-like arc, not a straight line)
+    # ground truth: the hand (at the handle, 0.46 m along the tool's x axis) led, the handle followed
+    # within a centimetre or two
+    grip = grip_offset(task_from_profile(load_profile("default")))
+    np.testing.assert_allclose(grip, [0.46, 0.0, 0.0], atol=1e-12)
     intended = rec.stream("/operator/intended_pose")
-    lag = np.linalg.norm(intended.pos - np.array([pose.pos[np.searchsorted(pose.t, t)] for t in intended.t]), axis=1)
+    idx = np.minimum(np.searchsorted(pose.t, intended.t), len(pose.t) - 1)
+    handle = pose.pos[idx] + rotate(pose.quat[idx], grip)
+    lag = np.linalg.norm(intended.pos - handle, axis=1)
     assert lag.max() < 0.03
+    np.testing.assert_allclose(intended.pos[0], PAPER_START + grip, atol=1e-4)
     codes = set(rec.stream("/operator/intention").column("intention").tolist())
     assert {1.0, -1.0, 2.0} <= codes  # accelerate, decelerate, stop (rest)
     assert rec.metadata["command"] == "teach" and rec.metadata["seed"] == "0"
@@ -217,12 +231,13 @@ def test_cli_teach_json_and_input_errors(tmp_path, hrc, capsys):
     fitted = tmp_path / "cw.json"
     code, _, err = _main(capsys, "fit", str(REPO / "recordings" / "curtain-wall-teach.mcap"), "-o", str(fitted))
     assert code == 0, err
-    code, out_text, err = _main(capsys, "replay", str(fitted), "--driver", "sim", "--goal", "1.10,-0.35,0.35",
+    code, out_text, err = _main(capsys, "replay", str(fitted), "--driver", "sim", "--goal", TABLE1_GOAL,
                                 "--tau", "5", "--json")
     assert code == 0, err
     rep = json.loads(out_text)
     assert rep["finished"] and rep["tracking_rms_m"] <= 0.002 and rep["final_error_m"] < 0.002
-    assert rep["tau_s"] == 5.0 and rep["goal"] == [1.10, -0.35, 0.35]
+    assert rep["tau_s"] == 5.0 and rep["goal"] == [0.06845, -0.42873, 0.34407]
+    np.testing.assert_allclose(rep["start"], PAPER_START, atol=1e-4)  # the taught start: the paper's
     # a goal out of reach: the tracking limit stops the arm, exit 1, the recording is kept
     stopped = tmp_path / "stopped.mcap"
     code, _, err = _main(capsys, "replay", str(fitted), "--goal", "2.5,-0.35,0.35", "--tau", "3", "-o", str(stopped))
@@ -235,6 +250,27 @@ def test_cli_teach_json_and_input_errors(tmp_path, hrc, capsys):
         assert "Example:" in text and "--json" in text and "--driver" in text and "--profile" in text
 
 
+def test_paper_tables_1_to_3_from_the_taught_demonstration(taught, tmp_path, capsys):
+    """Seed 000 Tables 1-3 (profiles/paper-tables.csv) from a skill fitted to `hrc teach` output: every
+    Eq. 12 error <= 0.01 % at the nominal end time (the paper: <= 0.278 %, 0.0001 %, 0.0622 %)."""
+    path, _ = taught
+    for demo in (path, REPO / "recordings" / "curtain-wall-teach.mcap"):  # fresh and shipped
+        skill = tmp_path / f"{demo.stem}.json"
+        code, _, err = _main(capsys, "fit", str(demo), "-o", str(skill))
+        assert code == 0, err
+        code, out_text, err = _main(capsys, "generalize", str(skill), "--cases", str(REPO / "profiles" / "paper-tables.csv"),
+                                    "--json")
+        assert code == 0, err
+        res = json.loads(out_text)
+        rows = res["rows"]
+        assert [(x["table"], x["serial"]) for x in rows] == [(str(t), str(k)) for t in (1, 2, 3) for k in (1, 2, 3)]
+        duration = read_recording(demo).stream("/tcp/pose").duration
+        for x in rows:
+            assert x["error_pct"] <= 0.01, x
+            assert x["end_time_s"] == pytest.approx(duration)  # at the nominal end, not after settling
+        assert res["max_error_pct"] <= 0.01
+
+
 @pytest.mark.parametrize(("name", "profile"), [("curtain-wall-teach", "default"), ("rod-teach", "rod-groove")])
 def test_shipped_teach_recordings_come_from_hrc_teach(name, profile):
     rec = read_recording(REPO / "recordings" / f"{name}.mcap")
@@ -243,3 +279,6 @@ def test_shipped_teach_recordings_come_from_hrc_teach(name, profile):
     assert rec.metadata["profile"] == profile and rec.metadata["seed"] == "0"
     pose = rec.stream("/tcp/pose")
     assert pose.duration > 4.0 and np.all(np.diff(pose.t) > 0)
+    if name == "curtain-wall-teach":  # recorded at seed 000 Fig. 6's coordinates
+        np.testing.assert_allclose(pose.pos[0], PAPER_START, atol=1e-5)
+        np.testing.assert_allclose(pose.pos[-1], PAPER_END, atol=0.003)

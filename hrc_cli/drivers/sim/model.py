@@ -41,6 +41,12 @@ from hrc_cli.errors import InputError
 from hrc_cli.io.profiles import Profile, Section
 
 TASKS = ("curtain-wall", "rod", "slots")
+#: Sites ``[task] tcp`` may name (what ``ArmState`` reports and recordings hold as ``/tcp/pose``).
+TCP_SITES = ("handle", "tool", "flange")
+#: ``[task] tcp`` when the profile does not set it. The curtain wall reports the plate centre (the
+#: robot's tool point, what a UR with the panel configured as its TCP reports; seed 000 Fig. 6 gives
+#: the teach trajectory in these coordinates); the rod and the slots part report the grip point.
+DEFAULT_TCP = {"curtain-wall": "tool", "rod": "handle", "slots": "handle"}
 
 #: UR5e DH parameters (m, rad), UR's published table.
 DH_D = (0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996)
@@ -125,7 +131,7 @@ def task_from_profile(profile: Profile, task: str | None = None) -> TaskSpec:
     name = task if task is not None else s.str("name", "curtain-wall", choices=TASKS)
     if name not in TASKS:
         raise InputError(f"unknown task {name!r}", hint=f"choose one of: {', '.join(TASKS)}")
-    tcp = s.str("tcp", "handle", choices=("handle", "tool", "flange"))
+    tcp = s.str("tcp", DEFAULT_TCP[name], choices=TCP_SITES)
     values: dict[str, object] = {}
     for key, default in _DEFAULTS.items():
         if key == "slots":
@@ -300,6 +306,36 @@ def _tool_xml(task: TaskSpec) -> tuple[str, str]:
         f"{_handle_xml(np.array([0.0, 0.0, stem + ph - ho]), np.array([0.0, 0.0, 1.0]), ho, hm)}"
     )
     return tool, _slot_fixtures(task, pr)
+
+
+def site_offsets(task: TaskSpec) -> dict[str, np.ndarray]:
+    """Positions (m) of the ``flange``, ``tool`` and ``handle`` sites in the flange frame.
+
+    The same geometry as :func:`_tool_xml` (a test compares it with the compiled model). Every site
+    of a tool has the flange's orientation, so an offset in this frame is one in any site's frame.
+    """
+    hm_off = task.f("handle_offset")
+    if task.name == "curtain-wall":
+        tool = np.array([0.0, 0.0, task.f("panel_standoff") + task.f("panel_thickness") / 2])
+        handle = tool + np.array([task.v("panel_size")[0] / 2 + hm_off, 0.0, 0.0])
+    elif task.name == "rod":
+        length = task.f("rod_length")
+        tool = np.array([length / 2 - task.f("rod_grip_offset"), 0.0, task.f("rod_standoff")])
+        handle = tool + np.array([length / 2 - 0.05, 0.0, 0.0])  # handle origin + the grip along +x
+    else:  # slots: the grip point is the part's reference point
+        tool = np.array([0.0, 0.0, 0.10 + task.f("part_height")])
+        handle = tool.copy()
+    return {"flange": np.zeros(3), "tool": tool, "handle": handle}
+
+
+def grip_offset(task: TaskSpec, site: str | None = None) -> np.ndarray:
+    """Vector (m) from ``site`` (default: ``[task] tcp``) to the operator's grip point, in the tool frame.
+
+    A plan written for the TCP (``[scenario] frame = "tcp"``) is turned into the hand's plan with it:
+    ``h = p + R(q) r`` (``plan.build_plan``).
+    """
+    offs = site_offsets(task)
+    return offs["handle"] - offs[site or task.tcp]
 
 
 def _fixture(name: str, centre: np.ndarray, half: np.ndarray, rgba: str = "0.55 0.45 0.35 1") -> str:

@@ -63,6 +63,18 @@ class Plan:
     ds: float
     name: str = "plan"
     meta: dict[str, Any] = field(default_factory=dict)
+    #: (3,) m, tool frame: from the point the plan was written for (the TCP) to the hand, ``h = p + R(q) grip``
+    grip: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @property
+    def tcp_pos(self) -> np.ndarray:
+        """(N, 3) m: the TCP position that goes with the intended hand pose, ``p = h - R(q) grip``.
+
+        Equal to :attr:`pos` for a plan written for the hand; stays right after a rigid
+        ``PlannedOperator.anchor`` (positions and orientations turn together)."""
+        if not np.any(self.grip):
+            return self.pos.copy()
+        return self.pos - rotate(self.quat, self.grip)
 
     @property
     def duration(self) -> float:
@@ -79,6 +91,14 @@ class Plan:
     @property
     def goal_pose(self) -> tuple[np.ndarray, np.ndarray]:
         return self.pos[-1].copy(), self.quat[-1].copy()
+
+
+def rotate(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate the vector ``v`` (3,) by each ``(x, y, z, w)`` quaternion of ``quat`` (N, 4) → (N, 3)."""
+    q = np.asarray(quat, dtype=float).reshape(-1, 4)
+    u, w = q[:, :3], q[:, 3:4]
+    t = 2.0 * np.cross(u, np.broadcast_to(v, u.shape))
+    return v + w * t + np.cross(u, t)
 
 
 # --- path -----------------------------------------------------------------------------------------
@@ -208,11 +228,18 @@ def build_plan(
     dt: float = TABLE_DT,
     name: str = "plan",
     meta: dict[str, Any] | None = None,
+    grip: np.ndarray | None = None,
 ) -> Plan:
     """Tabulate an operator plan from waypoints (K, 3), orientations at them (K, 4) and a speed plan.
 
     ``time_scale`` stretches every segment (a slower or faster repetition); ``lateral_coeffs`` (K, 2)
     is the repetition's smooth sideways offset in metres (see :func:`lateral_offset`).
+
+    ``grip`` (3,) m: the waypoints are written for a TCP (e.g. the curtain wall's plate centre) and
+    the hand holds the object ``grip`` away from it (tool frame, ``model.grip_offset``). Path,
+    timing and variability are then the TCP's (progress ``s`` is the TCP's arc length, the speed
+    plan its speed), and the hand's tables follow rigidly: ``h = p + R(q) grip``, ``h_dot`` by
+    differencing, the hand's path at the TCP's arc-length grid. The hand turns with the tool.
     """
     wp = np.asarray(waypoints, dtype=float).reshape(-1, 3)
     dense, uparam = smooth_path(wp)
@@ -243,12 +270,19 @@ def build_plan(
     # orientation follows the path parameter of the waypoints (chord fraction), mapped onto progress
     chord = np.linalg.norm(np.diff(wp, axis=0), axis=1)
     u_wp = np.concatenate([[0.0], np.cumsum(chord)]) / np.sum(chord)
-    u_path = np.interp(s, grid, np.interp(idx, np.arange(uparam.size), uparam))
-    if wp.shape[0] == 2:
-        rv_t = np.outer(u_path, rv[1])
-    else:
-        rv_t = CubicSpline(u_wp, rv, bc_type="natural", axis=0)(u_path)
-    quat = qt.make_continuous(qt.mul(qt.exp(0.5 * rv_t), np.broadcast_to(q_wp[0], (s.size, 4))))
+    u_grid = np.interp(idx, np.arange(uparam.size), uparam)  # spline parameter of each path point
+    spline = None if wp.shape[0] == 2 else CubicSpline(u_wp, rv, bc_type="natural", axis=0)
+
+    def orient(u: np.ndarray) -> np.ndarray:
+        rv_t = np.outer(u, rv[1]) if spline is None else spline(u)
+        return qt.make_continuous(qt.mul(qt.exp(0.5 * rv_t), np.broadcast_to(q_wp[0], (u.size, 4))))
+
+    quat = orient(np.interp(s, grid, u_grid))
+    offset = np.zeros(3) if grip is None else np.asarray(grip, dtype=float).reshape(3)
+    if np.any(offset):
+        pos = pos + rotate(quat, offset)
+        vel = np.gradient(pos, dt, axis=0)
+        path = path + rotate(orient(u_grid), offset)
     ang = qt.rotvec_between(quat[:-1], quat[1:]) / dt
     ang_vel = np.vstack([ang[:1], 0.5 * (ang[1:] + ang[:-1]), ang[-1:]]) if s.size > 2 else np.zeros((s.size, 3))
     stopped = np.abs(sdot) < 1e-12
@@ -256,5 +290,5 @@ def build_plan(
     ang_vel[stopped] = 0.0
     return Plan(
         dt=dt, s=s, pos=pos, vel=vel, quat=quat, ang_vel=ang_vel, intention=code, path_pos=path, ds=ds,
-        name=name, meta=dict(meta or {}),
+        name=name, meta=dict(meta or {}), grip=offset,
     )

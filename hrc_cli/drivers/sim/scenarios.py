@@ -17,7 +17,9 @@ and import their module in :data:`PLUGINS` (or before the operator is built).
 Built-in kinds:
 
 - ``path``: waypoints (m), orientations (xyzw or rotation vectors, rad), duration, optional speed
-  plan ``[[intention, duration_s, relative_speed], ...]``, lateral variability and duration spread.
+  plan ``[[intention, duration_s, relative_speed], ...]``, lateral variability and duration spread;
+  ``frame`` says whose poses the waypoints are: ``tcp`` (the ``[task] tcp`` site: what the recording
+  holds; the default profile's choice) or ``hand`` (the operator's grip; when not set).
 - ``slots``: a robot teach demonstration from ``[task] slots_start`` to one of ``[task] slots``
   (``[scenario] slot = 1..4``), lifted over the table by ``[scenario] lift``.
 - ``follow``: no plan; the operator's hand lightly follows the handle (passive, replay).
@@ -161,17 +163,36 @@ def variability(sec: Section, rng: np.random.Generator) -> tuple[np.ndarray, flo
 
 
 def plan_from_section(
-    sec: Section, waypoints: np.ndarray, quats: np.ndarray, rng: np.random.Generator, name: str, meta: dict
+    sec: Section, waypoints: np.ndarray, quats: np.ndarray, rng: np.random.Generator, name: str, meta: dict,
+    grip: np.ndarray | None = None,
 ) -> Plan:
-    """Waypoints + orientations + this section's speed plan and variability → Plan (errors name the key)."""
+    """Waypoints + orientations + this section's speed plan and variability → Plan (errors name the key).
+
+    ``grip``: the waypoints are a TCP's and the hand holds the object this far from it (tool frame, m).
+    """
     duration = sec.float("duration", 4.0, min=0.2, max=600.0)
     rest = sec.float("rest", 0.3, min=0.0, max=60.0)
     segments = read_segments(sec, duration, rest)
     coeffs, scale = variability(sec, rng)
     try:
-        return build_plan(waypoints, segments, quats=quats, lateral_coeffs=coeffs, time_scale=scale, name=name, meta=meta)
+        return build_plan(waypoints, segments, quats=quats, lateral_coeffs=coeffs, time_scale=scale, name=name,
+                          meta=meta, grip=grip)
     except ValueError as exc:
         raise ProfileError(f"{sec.profile.path}: [{sec.name}]: {exc}") from None
+
+
+def path_grip(profile: Profile) -> np.ndarray | None:
+    """``[scenario] frame``: ``"tcp"`` — the waypoints are poses of the ``[task] tcp`` site, so the
+    hand's plan is offset by the tool geometry (``model.grip_offset``); ``"hand"`` (when not set) —
+    they are the operator's grip itself (no offset). The default profile says ``"tcp"``: for the
+    curtain wall the TCP is the plate centre and the grip 0.46 m along the tool's x axis; for the rod
+    and the slots part (profiles extending it) the TCP is the grip, so nothing moves."""
+    from hrc_cli.drivers.sim.model import grip_offset, task_from_profile
+
+    frame = profile.section("scenario").str("frame", "hand", choices=("tcp", "hand"))
+    if frame == "hand":
+        return None
+    return grip_offset(task_from_profile(profile))
 
 
 # --- built-in kinds ------------------------------------------------------------------------------------
@@ -185,13 +206,15 @@ def _path(profile: Profile, episode: int, rng: np.random.Generator) -> Plan:
     sec = profile.section("scenario")
     wp = read_points(sec, "waypoints")
     quats = read_quats(sec, "orientations", wp.shape[0], TOOL_DOWN)
-    return plan_from_section(sec, wp, quats, rng, "path", {"kind": "path", "episode": episode})
+    grip = path_grip(profile)
+    meta = {"kind": "path", "episode": episode, "frame": "hand" if grip is None else "tcp"}
+    return plan_from_section(sec, wp, quats, rng, "path", meta, grip=grip)
 
 
 @register_scenario("slots")
 def _slots(profile: Profile, episode: int, rng: np.random.Generator) -> Plan:
     """Robot teach demo (seed 002 Sec. IV-C: kinesthetic guiding to each slot): home → above slot → slot."""
-    from hrc_cli.drivers.sim.model import task_from_profile  # the model's slot geometry and defaults
+    from hrc_cli.drivers.sim.model import grip_offset, task_from_profile  # slot geometry and defaults
 
     sec = profile.section("scenario")
     spec = task_from_profile(profile, "slots")
@@ -205,7 +228,10 @@ def _slots(profile: Profile, episode: int, rng: np.random.Generator) -> Plan:
     mid[2] = max(home[2], goal[2]) + lift
     wp = np.array([home, mid, goal + np.array([0.0, 0.0, approach]), goal])
     quats = read_quats(sec, "orientations", wp.shape[0], TOOL_DOWN)
-    return plan_from_section(sec, wp, quats, rng, f"slot-{k}", {"kind": "slots", "slot": k, "episode": episode})
+    # the slots and the start are where the part's reference point (the tool site) goes
+    grip = grip_offset(spec, "tool")
+    return plan_from_section(sec, wp, quats, rng, f"slot-{k}", {"kind": "slots", "slot": k, "episode": episode},
+                             grip=grip if np.any(grip) else None)
 
 
 @register_scenario("follow")
