@@ -280,12 +280,44 @@ def evaluate_episode(log: EpisodeLog, slots: np.ndarray, tau: float, final_hand:
     }
 
 
+class RenderedHandNetStream:
+    """``--net handnet`` on the sim: every hand sample is rendered as the simulated D435's RGB-D frame
+    (``drivers/sim/render.py``, the worker's body posed from the hand) and goes through HandNet's
+    per-frame stream; ``update(position) -> probabilities`` like the OptiNet stream."""
+
+    def __init__(self, model: Path, profile: Profile, seed: int = 0) -> None:
+        from hrc_cli.drivers.sim.render import RenderParams, WorkerRenderer
+        from hrc_cli.intent.lstm import require_torch
+
+        require_torch()
+        from hrc_cli.intent.lstm.handnet import HandNetStream
+
+        self.net, _extra = HandNetStream.from_file(model)
+        self.renderer = WorkerRenderer(RenderParams.from_profile(profile), slots_of(profile), seed=seed)
+        self.n_classes = self.net.n_classes
+
+    def reset(self) -> None:
+        self.net.reset()
+
+    def update(self, position: np.ndarray) -> np.ndarray:
+        rgb, depth = self.renderer.frame(np.asarray(position, dtype=float))
+        return self.net.update(rgb, depth)
+
+    @property
+    def prediction(self) -> int:
+        return self.net.prediction
+
+
 def run(args: SessionArgs) -> dict[str, Any]:
     """Run ``args.runs`` seeded episodes; write per-episode MCAP files and ``summary.json``."""
     from hrc_cli.intent.lstm.stream import LstmIntentStream
 
-    if args.net != "optinet":
-        raise InputError(f"--net {args.net}: only optinet (hand positions) is implemented for the slots task")
+    if args.net not in ("optinet", "handnet"):
+        raise InputError(f"--net {args.net}: expected optinet (hand positions) or handnet (rendered RGB-D frames)")
+    if args.net == "handnet":
+        from hrc_cli.drivers.sim.render import ensure_gl
+
+        ensure_gl()  # before the simulation first imports mujoco
     if args.model is None:
         raise InputError("--intent lstm needs --model MODEL.pt", hint="train one with `hrc intent train recordings/slots/`")
     if args.task not in (None, "slots"):
@@ -297,7 +329,10 @@ def run(args: SessionArgs) -> dict[str, Any]:
         if (PROFILE_DIR / "slots.toml").exists():
             args.ui.info(f"profile {profile.name} has no lstm table: using the slots profile")
             profile = load_profile("slots")
-    stream, _extra = LstmIntentStream.from_file(args.model)
+    if args.net == "handnet":
+        stream: Any = RenderedHandNetStream(args.model, profile, seed=args.seed)
+    else:
+        stream, _extra = LstmIntentStream.from_file(args.model)
     session = SlotsSession(profile, stream, driver=args.driver, seed=args.seed, ui=args.ui)
     if stream.n_classes != session.n_slots:
         raise InputError(f"model {args.model} was trained for {stream.n_classes} slots but the task has {session.n_slots}")

@@ -49,11 +49,21 @@ DEFAULT_SLOTS = np.array([[0.55, -0.18, 0.05], [0.55, -0.06, 0.05], [0.55, 0.06,
 
 
 def ensure_gl() -> str:
-    """Pick OSMesa when no MuJoCo GL backend was chosen (or it was disabled) and no display exists."""
-    gl = os.environ.get("MUJOCO_GL", "")
-    if gl in ("", "disable", "disabled", "off"):
+    """Pick an offscreen MuJoCo GL backend when none was chosen, or GL was disabled: OSMesa (or EGL
+    with ``HRC_RENDER_GL=egl``). If ``mujoco`` was already imported without a usable backend (e.g.
+    ``MUJOCO_GL=disable`` in the tests, or no display for GLFW), the chosen backend is attached to it."""
+    import sys
+
+    gl = os.environ.get("MUJOCO_GL", "").lower().strip()
+    chosen = gl in ("", "disable", "disabled", "off", "false", "0")
+    if chosen:
         os.environ["MUJOCO_GL"] = "egl" if os.environ.get("HRC_RENDER_GL") == "egl" else "osmesa"
         os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+    mod = sys.modules.get("mujoco.rendering.classic.gl_context")
+    if mod is not None and (chosen or not hasattr(mod, "GLContext")) and os.environ["MUJOCO_GL"] in ("osmesa", "egl"):
+        import importlib
+
+        mod.GLContext = importlib.import_module(f"mujoco.{os.environ['MUJOCO_GL']}").GLContext
     return os.environ["MUJOCO_GL"]
 
 
