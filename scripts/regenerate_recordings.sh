@@ -4,5 +4,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HRC="${1:-.venv/bin/hrc}"
+# the curtain wall at seed 000 Fig. 6's TCP coordinates (plate centre), from the paper's start to its end
 "$HRC" teach --driver sim --profile default --seed 0 -o recordings/curtain-wall-teach.mcap
 "$HRC" teach --driver sim --profile rod-groove --seed 0 -o recordings/rod-teach.mcap
