@@ -25,11 +25,10 @@ demo: $(STAMP)
 	@mkdir -p $(DEMO)
 	$(HRC) teach --driver sim --profile default --seed 0 -o $(DEMO)/curtain-wall-teach.mcap
 	$(HRC) fit $(DEMO)/curtain-wall-teach.mcap -o $(DEMO)/curtain-wall.skill.json
-	$(HRC) generalize $(DEMO)/curtain-wall.skill.json --goal 1.10,-0.35,0.35 --tau 5 -o $(DEMO)/curtain-wall-generalized.csv
-	$(HRC) replay $(DEMO)/curtain-wall.skill.json --driver sim --goal 1.10,-0.35,0.35 --tau 5 -o $(DEMO)/curtain-wall-replay.mcap
-	$(HRC) fit recordings/curtain-wall-demo.mcap -o $(DEMO)/paper-demo.skill.json
-	$(HRC) generalize $(DEMO)/paper-demo.skill.json --cases profiles/paper-tables.csv
-	$(HRC) report $(DEMO)/paper-demo.skill.json --cases profiles/paper-tables.csv -o $(DEMO)/paper-report
+	$(HRC) generalize $(DEMO)/curtain-wall.skill.json --goal 0.06845,-0.42873,0.34407 --tau 5 -o $(DEMO)/curtain-wall-generalized.csv
+	$(HRC) replay $(DEMO)/curtain-wall.skill.json --driver sim --goal 0.06845,-0.42873,0.34407 --tau 5 -o $(DEMO)/curtain-wall-replay.mcap
+	$(HRC) generalize $(DEMO)/curtain-wall.skill.json --cases profiles/paper-tables.csv
+	$(HRC) report $(DEMO)/curtain-wall.skill.json --cases profiles/paper-tables.csv -o $(DEMO)/paper-report
 	$(HRC) collaborate --driver sim --profile curtain-wall-intent --intent impulse --runs 1 -o $(DEMO)/impulse
 	$(HRC) collaborate --driver sim --profile rod-groove --cycles 8 --align projection -o $(DEMO)/rod
 	$(HRC) report $(DEMO)/rod -o $(DEMO)/rod/report
