@@ -24,9 +24,10 @@ recording and the file is kept; a safety stop also ends the run normally with ``
 from __future__ import annotations
 
 import contextlib
+import gc
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -219,6 +220,8 @@ class ControlLoop:
         self._last_ref: Reference | None = None
         self._last_step_us = 0.0
         self.stiffness = admittance.stiffness_scalar if admittance is not None else float("nan")
+        self._frame_rec: Any = None  # the recorder the cached frame writers belong to
+        self._frames: dict[tuple[bool, ...], Any] = {}
 
     def _start(self) -> None:
         if self._started:
@@ -238,7 +241,23 @@ class ControlLoop:
         progress: Callable[[float], None] | None = None,
     ) -> LoopResult:
         """Run until ``duration`` (s of arm time), the reference is done (+ ``settle`` s), ``stop_when``,
-        a safety stop or Ctrl+C. ``progress(seconds_done)`` is called about every 0.1 s of arm time."""
+        a safety stop or Ctrl+C. ``progress(seconds_done)`` is called about every 0.1 s of arm time.
+
+        The heap that exists when the run starts is frozen for the garbage collector meanwhile
+        (:func:`frozen_heap`): a full collection would otherwise walk the ~10^5 objects of the loaded
+        libraries, 10-40 ms on a busy 2-core host, i.e. 5-20 missed periods at 500 Hz."""
+        with frozen_heap():
+            return self._run(reference, duration=duration, settle=settle, stop_when=stop_when, progress=progress)
+
+    def _run(
+        self,
+        reference: ReferenceSource | None,
+        *,
+        duration: float | None,
+        settle: float,
+        stop_when: Callable[[StepContext], bool] | None,
+        progress: Callable[[float], None] | None,
+    ) -> LoopResult:
         if self.mode == "servo" and reference is None:
             raise ValueError("servo mode needs a reference source")
         res = LoopResult()
@@ -333,37 +352,110 @@ class ControlLoop:
         self.arm.servo_pose(pos, quat)
 
     def _record(self, ctx: StepContext, gt: dict[str, Any] | None) -> None:
-        rec, s, t = self.recorder, ctx.state, float(ctx.state.t)
-        rec.pose("/tcp/pose", t, s.pos, s.quat)
-        rec.twist("/tcp/twist", t, s.lin_vel, s.ang_vel)
-        rec.wrench("/tcp/wrench", t, s.wrench[:3], s.wrench[3:])
+        """This period's topics as one frame (``RecordingWriter.frame``: same bytes as one call per
+        topic, in this order): pose, twist, wrench, reference, /control/state, [timing], ground truth."""
+        rec, s = self.recorder, ctx.state
         ref = ctx.reference
+        groups = [_cat(s.pos, s.quat), _cat(s.lin_vel, s.ang_vel), _flat(s.wrench)]
         if ref is not None:
-            rec.pose("/reference/pose", t, ref.pos, ref.quat)
-        rec.scalars(
-            "/control/state", t,
-            {
-                "phase": ref.phase if ref is not None else float("nan"),
-                "nu": ctx.nu,
-                "stiffness": self.stiffness,
-                "tracking_error": ctx.extra.get("tracking_error", float("nan")),
-            },
-        )
+            groups.append(_cat(ref.pos, ref.quat))
+        groups.append((
+            ref.phase if ref is not None else _NAN, ctx.nu, self.stiffness, ctx.extra.get("tracking_error", _NAN),
+        ))
         if self.record_timing:  # wall-clock: makes the file differ from run to run, hence opt-in
-            rec.scalars("/control/timing", t, {"step_us": self._last_step_us})
+            groups.append((self._last_step_us,))
+        has_wrench = has_pose = has_intention = False
         if gt is not None:
             applied = gt.get("applied_wrench")  # what the physics applied (SimArm), else the operator's own
             if applied is not None:
-                rec.wrench("/operator/wrench", t, applied[:3], applied[3:])
+                groups.append(_flat(applied))
+                has_wrench = True
             elif "force" in gt:
-                rec.wrench("/operator/wrench", t, gt["force"], gt.get("torque", np.zeros(3)))
+                groups.append(_cat(gt["force"], gt.get("torque", _ZERO3)))
+                has_wrench = True
             if "pos" in gt:
-                rec.pose("/operator/intended_pose", t, gt["pos"], gt.get("quat", qt.IDENTITY))
+                groups.append(_cat(gt["pos"], gt.get("quat", qt.IDENTITY)))
+                has_pose = True
             if "intention" in gt:
-                rec.scalars(
-                    "/operator/intention", t,
-                    {"intention": float(gt["intention"]), "progress": float(gt.get("progress", float("nan")))},
-                )
+                groups.append((float(gt["intention"]), float(gt.get("progress", _NAN))))
+                has_intention = True
+        key = (ref is not None, self.record_timing, has_wrench, has_pose, has_intention)
+        if rec is not self._frame_rec:
+            self._frame_rec, self._frames = rec, {}
+        frame = self._frames.get(key)
+        if frame is None:
+            frame = self._frames[key] = self._frame_writer(rec, key)
+        if frame is None:  # a recorder without frames: one call per topic
+            self._record_one_by_one(rec, float(s.t), key, groups)
+        else:
+            frame.write(float(s.t), groups)
+
+    @staticmethod
+    def _frame_writer(rec: Any, key: tuple[bool, ...]) -> Any:
+        make = getattr(rec, "frame", None)
+        return None if make is None else make(_frame_topics(key))
+
+    @staticmethod
+    def _record_one_by_one(rec: Any, t: float, key: tuple[bool, ...], groups: list) -> None:
+        for (topic, kind, *names), v in zip(_frame_topics(key), groups, strict=True):
+            if kind == "pose":
+                rec.pose(topic, t, v[:3], v[3:])
+            elif kind == "scalars":
+                rec.scalars(topic, t, dict(zip(names[0], v, strict=True)))
+            else:
+                getattr(rec, kind)(topic, t, v[:3], v[3:])
+
+
+_NAN = float("nan")
+_ZERO3 = (0.0, 0.0, 0.0)
+_ND = np.ndarray
+
+
+def _flat(a: Any) -> list[float]:
+    return a.tolist() if type(a) is _ND else [float(x) for x in a]
+
+
+def _cat(a: Any, b: Any) -> list[float]:
+    return (a.tolist() if type(a) is _ND else [float(x) for x in a]) + (b.tolist() if type(b) is _ND else [float(x) for x in b])
+
+
+def _frame_topics(key: tuple[bool, ...]) -> list[tuple]:
+    """The topics ``ControlLoop._record`` writes for ``key`` = (reference, timing, operator wrench,
+    intended pose, intention), in the order they are written."""
+    has_ref, timing, has_wrench, has_pose, has_intention = key
+    topics: list[tuple] = [("/tcp/pose", "pose"), ("/tcp/twist", "twist"), ("/tcp/wrench", "wrench")]
+    if has_ref:
+        topics.append(("/reference/pose", "pose"))
+    topics.append(("/control/state", "scalars", CONTROL_STATE_FIELDS))
+    if timing:
+        topics.append(("/control/timing", "scalars", ("step_us",)))
+    if has_wrench:
+        topics.append(("/operator/wrench", "wrench"))
+    if has_pose:
+        topics.append(("/operator/intended_pose", "pose"))
+    if has_intention:
+        topics.append(("/operator/intention", "scalars", ("intention", "progress")))
+    return topics
+
+
+_FREEZES = 0  # nesting depth of frozen_heap (a loop run from another loop's hook)
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """``gc.freeze()`` for the duration (nestable), then ``gc.unfreeze()``: the objects alive at the start
+    move to the collector's permanent generation, so the collections during the block only walk what
+    the block allocates. Nothing is leaked: unfrozen objects go back to the oldest generation."""
+    global _FREEZES
+    if _FREEZES == 0:
+        gc.freeze()
+    _FREEZES += 1
+    try:
+        yield
+    finally:
+        _FREEZES -= 1
+        if _FREEZES == 0:
+            gc.unfreeze()
 
 
 def _safe_stop(arm: Arm) -> None:

@@ -108,6 +108,7 @@ class RecordingWriter:
         self._chunk_t0: int | None = None
         self._closed = False
         self.messages = 0
+        self._traced = False
         trace = os.environ.get("HRC_RECORDING_TRACE")
         if trace:
             self._install_trace(trace)
@@ -202,6 +203,14 @@ class RecordingWriter:
         tp.seq = (tp.seq + 1) & 0xFFFFFFFF
         self.messages += 1
 
+    def frame(self, topics: Sequence[tuple[str, str] | tuple[str, str, Sequence[str]]]) -> FrameWriter:
+        """A :class:`FrameWriter` for one message on each of ``topics`` per call, all at one time stamp.
+
+        ``topics``: ``(topic, kind)`` with kind ``pose``/``twist``/``wrench``, or ``(topic, "scalars",
+        names)``; registered now (or reused: same kind and names) in this order.
+        """
+        return FrameWriter(self, topics)
+
     def flush(self) -> None:
         """Write the chunk in progress now and wait until it is with the OS (the writer also closes a
         chunk every ``flush_period_s`` of recorded time, without waiting)."""
@@ -291,6 +300,93 @@ class RecordingWriter:
             log.flush()
 
         self._put = traced  # type: ignore[method-assign]
+        self._traced = True
+
+
+class FrameWriter:
+    """Writes one message on each of a fixed list of topics at one time stamp: what a control loop does
+    every period (see :meth:`RecordingWriter.frame`).
+
+    The same bytes as the same messages written one by one with ``pose``/``twist``/``wrench``/``scalars``
+    in this order (one struct call for the whole frame, one chunk check: a frame is never split across
+    chunks, which per-message writing would do only when a frame crosses the 4 MiB chunk cap).
+    ``write(t, values)``: ``values`` one sequence of floats per topic (pose: x, y, z, qx, qy, qz, qw;
+    twist: linear then angular; wrench: force then torque; scalars: in the topic's name order).
+    """
+
+    def __init__(self, rec: RecordingWriter, topics: Sequence[tuple[str, str] | tuple[str, str, Sequence[str]]]) -> None:
+        self._rec = rec
+        self._spec: list[tuple[str, str]] = []
+        tps: list[_Topic] = []
+        for item in topics:
+            topic, kind = item[0], item[1]
+            names = tuple(str(n) for n in item[2]) if len(item) > 2 else ()  # type: ignore[misc]
+            tp = rec._topics.get(topic)
+            if tp is None:
+                tp = rec._register(topic, kind, names)
+            elif tp.kind != kind:
+                raise ValueError(f"{topic} already records {tp.kind} messages, not {kind}")
+            elif kind == "scalars" and tp.names != names:
+                raise ValueError(f"{topic}: expected the names {list(tp.names)}, got {list(names)}")
+            tps.append(tp)
+            self._spec.append((topic, kind))
+        self._tps = tps
+        self._widths = [tp.lay.k for tp in tps]
+        self._struct = struct.Struct("<" + "".join(tp.struct.format[1:] for tp in tps))
+        offs, o = [], 0
+        for tp in tps:
+            offs.append(o)
+            o += tp.struct.size
+        self._offsets = offs
+        self.topics = [topic for topic, _ in self._spec]
+
+    def write(self, t: float, values: Sequence[Sequence[float]]) -> None:
+        """One message per topic at time ``t`` (s, >= 0)."""
+        rec = self._rec
+        tps = self._tps
+        if rec._closed:
+            raise ValueError(f"recording {rec.path} is closed")
+        if len(values) != len(tps):
+            raise ValueError(f"frame of {self.topics}: expected {len(tps)} value groups, got {len(values)}")
+        if rec._traced:  # the test hook traces message by message
+            self._one_by_one(t, values)
+            return
+        try:
+            ns = round(t * 1e9)
+            sec, nsec = divmod(ns, _NS)
+            args: list[Any] = []
+            for tp, k, v in zip(tps, self._widths, values, strict=True):
+                if len(v) != k:
+                    raise ValueError(f"{tp.lay.schema}: expected {k} values, got {len(v)}")
+                args += (tp.head, tp.seq, ns, ns, _ENCAP, sec, nsec, tp.blob)
+                args += v
+            packed = self._struct.pack(*args)
+        except (struct.error, ValueError, OverflowError, TypeError):
+            self._one_by_one(t, values)  # raises the per-message error (after the messages before it, as they would)
+            return
+        t0 = rec._chunk_t0
+        mcap = rec._mcap
+        if t0 is None:
+            rec._chunk_t0 = ns
+        elif ns - t0 >= rec._half_ns or len(mcap.buf) > _MAX_CHUNK_BYTES:
+            if ns - t0 >= rec._flush_ns or len(mcap.buf) > _MAX_CHUNK_BYTES:
+                mcap.flush_chunk()
+                rec._chunk_t0 = ns
+            elif mcap.busy():
+                mcap.wait()  # as RecordingWriter._put: at most 1.5 flush periods unwritten
+        buf = mcap.buf
+        base = len(buf)
+        for tp, off in zip(tps, self._offsets, strict=True):
+            idx = tp.index
+            idx.append(ns)
+            idx.append(base + off)
+            tp.seq = (tp.seq + 1) & 0xFFFFFFFF
+        buf += packed
+        rec.messages += len(tps)
+
+    def _one_by_one(self, t: float, values: Sequence[Sequence[float]]) -> None:
+        for (topic, kind), v in zip(self._spec, values, strict=True):
+            self._rec._put(topic, kind, t, tuple(v))
 
 
 # ---------------------------------------------------------------------------------------------------------

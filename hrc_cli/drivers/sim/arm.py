@@ -194,7 +194,7 @@ class SimArm(Arm):
         self._bias = np.zeros(6)
         self._rng = np.random.default_rng(self.seed)
         self._noise = np.zeros((0, 6))
-        self._noise_rows: list[list[float]] = []
+        self._noise_rows: list[tuple[float, ...]] = []
         self._noise_i = 0
         self._offset = [0.0] * 6
         self._r_local_t = tuple(float(x) for x in self._r_local)
@@ -737,7 +737,7 @@ class SimArm(Arm):
     def _refill_noise(self) -> None:
         sd = np.array([self.ft.noise_force_sd] * 3 + [self.ft.noise_torque_sd] * 3)
         self._noise = self._rng.standard_normal((4096, 6)) * sd
-        self._noise_rows = self._noise.tolist()
+        self._noise_rows = list(map(tuple, self._noise.tolist()))  # tuples: untracked by the garbage collector
         self._noise_i = 0
 
     def _draw_noise(self, n: int) -> np.ndarray:

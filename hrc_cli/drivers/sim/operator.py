@@ -101,19 +101,26 @@ class _Tremor:
         arg = w[None, :, :] * t[:, None, None] + phases[None, :, :]
         self.dt = dt
         self.n = t.size - 1
-        self.pos = (a * np.sin(arg)).sum(axis=2).tolist()
-        self.vel = (a * w[None] * np.cos(arg)).sum(axis=2).tolist()
+        # flat [x0, y0, z0, x1, ...] lists: one object each for the garbage collector, not one per row
+        self.pos = (a * np.sin(arg)).sum(axis=2).ravel().tolist()
+        self.vel = (a * w[None] * np.cos(arg)).sum(axis=2).ravel().tolist()
 
     def at(self, t: float) -> tuple[list[float], list[float]]:
         f = (t / self.dt) % self.n
         i = int(f)
         w = f - i
-        a, b = self.pos[i], self.pos[i + 1]
-        c, d = self.vel[i], self.vel[i + 1]
+        a0, a1, a2, b0, b1, b2 = self.pos[3 * i : 3 * i + 6]
+        c0, c1, c2, d0, d1, d2 = self.vel[3 * i : 3 * i + 6]
         return (
-            [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])],
-            [c[0] + w * (d[0] - c[0]), c[1] + w * (d[1] - c[1]), c[2] + w * (d[2] - c[2])],
+            [a0 + w * (b0 - a0), a1 + w * (b1 - a1), a2 + w * (b2 - a2)],
+            [c0 + w * (d0 - c0), c1 + w * (d1 - c1), c2 + w * (d2 - c2)],
         )
+
+
+def _rows(a: np.ndarray) -> list[tuple[float, ...]]:
+    """The rows of a table as tuples of floats: the garbage collector stops tracking such tuples, so a
+    long plan does not make every full collection walk thousands of row lists during the control loop."""
+    return list(map(tuple, a.tolist()))
 
 
 def _floats(v: np.ndarray | list[float] | tuple[float, ...]) -> list[float]:
@@ -170,14 +177,14 @@ class PlannedOperator:
         self._tremor = _Tremor(self.p.tremor_amp, self.p.tremor_band, rng)
         self._tab = {
             "s": plan.s.tolist(),
-            "p": plan.pos.tolist(),
-            "v": plan.vel.tolist(),
-            "q": plan.quat.tolist(),
-            "w": plan.ang_vel.tolist(),
+            "p": _rows(plan.pos),
+            "v": _rows(plan.vel),
+            "q": _rows(plan.quat),
+            "w": _rows(plan.ang_vel),
             "c": plan.intention.tolist(),
         }
         self._sdot = np.gradient(plan.s, plan.dt).tolist()
-        self._path = plan.path_pos.tolist()
+        self._path = _rows(plan.path_pos)
         self._n = plan.s.size
         self._tau = 0.0
         self._rate = 1.0
@@ -208,8 +215,8 @@ class PlannedOperator:
         plan.ang_vel = plan.ang_vel @ rmat.T
         plan.path_pos = (plan.path_pos - p0) @ rmat.T + np.asarray(pos, dtype=float)
         plan.quat = qt.make_continuous(qt.mul(np.broadcast_to(rot, plan.quat.shape), plan.quat))
-        self._tab.update(p=plan.pos.tolist(), v=plan.vel.tolist(), q=plan.quat.tolist(), w=plan.ang_vel.tolist())
-        self._path = plan.path_pos.tolist()
+        self._tab.update(p=_rows(plan.pos), v=_rows(plan.vel), q=_rows(plan.quat), w=_rows(plan.ang_vel))
+        self._path = _rows(plan.path_pos)
         self._anchored = True
 
     def wrench(
@@ -245,12 +252,12 @@ class PlannedOperator:
         f = (t / tr.dt) % tr.n
         i = int(f)
         w = f - i
-        a, b = tr.pos[i], tr.pos[i + 1]
-        c, e = tr.vel[i], tr.vel[i + 1]
+        a0, a1, a2, b0, b1, b2 = tr.pos[3 * i : 3 * i + 6]
+        c0, c1, c2, e0, e1, e2 = tr.vel[3 * i : 3 * i + 6]
         wx, wy, wz, vx, vy, vz = vel6
-        fx = k * (hp[0] + (a[0] + w * (b[0] - a[0])) - px) + d * (hv[0] + (c[0] + w * (e[0] - c[0])) - vx)
-        fy = k * (hp[1] + (a[1] + w * (b[1] - a[1])) - py) + d * (hv[1] + (c[1] + w * (e[1] - c[1])) - vy)
-        fz = k * (hp[2] + (a[2] + w * (b[2] - a[2])) - pz) + d * (hv[2] + (c[2] + w * (e[2] - c[2])) - vz)
+        fx = k * (hp[0] + (a0 + w * (b0 - a0)) - px) + d * (hv[0] + (c0 + w * (e0 - c0)) - vx)
+        fy = k * (hp[1] + (a1 + w * (b1 - a1)) - py) + d * (hv[1] + (c1 + w * (e1 - c1)) - vy)
+        fz = k * (hp[2] + (a2 + w * (b2 - a2)) - pz) + d * (hv[2] + (c2 + w * (e2 - c2)) - vz)
         n = math.sqrt(fx * fx + fy * fy + fz * fz)
         if n > max_f:
             s = max_f / n
@@ -329,9 +336,22 @@ class PlannedOperator:
     # --- internals ---------------------------------------------------------------------------------
 
     def _intend(self) -> None:
+        """The intended pose of the current clock (linear interpolation of the plan's 1 ms table; the
+        quaternion normalized), and its velocities times the clock rate."""
         i, w = self._index()
-        self._cur = (self._lerp3("p", i, w), self._lerp3("v", i, w), self._quat(i, w), self._lerp3("w", i, w))
-        hv, wh, rate = self._cur[1], self._cur[3], self._rate
+        tab = self._tab
+        a, b = tab["p"][i], tab["p"][i + 1]
+        hp = [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
+        a, b = tab["v"][i], tab["v"][i + 1]
+        hv = [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
+        a, b = tab["q"][i], tab["q"][i + 1]
+        q0, q1, q2, q3 = a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]), a[3] + w * (b[3] - a[3])
+        n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+        qh = [q0 / n, q1 / n, q2 / n, q3 / n]
+        a, b = tab["w"][i], tab["w"][i + 1]
+        wh = [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
+        self._cur = (hp, hv, qh, wh)
+        rate = self._rate
         self._cur_rate = ((hv[0] * rate, hv[1] * rate, hv[2] * rate), (wh[0] * rate, wh[1] * rate, wh[2] * rate))
 
     def _index(self) -> tuple[int, float]:
@@ -345,16 +365,6 @@ class PlannedOperator:
     def _lerp1(self, key: str, i: int, w: float) -> float:
         tab = self._tab[key]
         return tab[i] + w * (tab[i + 1] - tab[i])
-
-    def _lerp3(self, key: str, i: int, w: float) -> list[float]:
-        a, b = self._tab[key][i], self._tab[key][i + 1]
-        return [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
-
-    def _quat(self, i: int, w: float) -> list[float]:
-        a, b = self._tab["q"][i], self._tab["q"][i + 1]
-        q = [a[k] + w * (b[k] - a[k]) for k in range(4)]
-        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        return [x / n for x in q]
 
     def _project(self, px: float, py: float, pz: float) -> float:
         """Robot progress along the path (m): local search from the last index, then onto the segment."""
@@ -395,7 +405,8 @@ class PlannedOperator:
         s_r = self._project(px, py, pz)
         self._progress_robot = s_r
         i, w = self._index()
-        err = s_r - self._lerp1("s", i, w)
+        tab = self._tab["s"]
+        err = s_r - (tab[i] + w * (tab[i + 1] - tab[i]))
         delta = p.lead_tolerance
         if err > delta:
             err -= delta
@@ -403,7 +414,8 @@ class PlannedOperator:
             err += delta
         else:
             err = 0.0
-        sd = self._sdot[i] + w * (self._sdot[i + 1] - self._sdot[i])
+        sdot = self._sdot
+        sd = sdot[i] + w * (sdot[i + 1] - sdot[i])
         rate = 1.0 + p.adapt_rate * err / max(abs(sd), p.min_speed)
         self._rate = min(max(rate, 0.0), p.max_rate)
         self._tau += self._rate * dt
