@@ -192,8 +192,11 @@ class ChunkedWriter:
         self._states.append(state)
         return state
 
-    def flush_chunk(self) -> None:
-        """Hand the chunk in progress (if any) and its message indexes over to be written."""
+    def flush_chunk(self, time_range: tuple[int, int] | None = None) -> None:
+        """Hand the chunk in progress (if any) and its message indexes over to be written.
+
+        ``time_range``: (first, last) log time (ns) of the chunk's messages when the caller tracked it
+        (else it is found from the message indexes)."""
         if not self.buf:
             return
         raw = self.buf
@@ -204,7 +207,7 @@ class ChunkedWriter:
                 used.append((s.id, s.index.tobytes()))
                 s.count += len(s.index) // 2
                 del s.index[:]  # in place: the caller holds a reference to this array
-        self._do(self._file_chunk, raw, used)
+        self._do(self._file_chunk, raw, used, time_range)
 
     def finish(self) -> None:
         """Last chunk, DataEnd, summary section, Footer and closing magic; waits for the worker."""
@@ -251,16 +254,14 @@ class ChunkedWriter:
         self._metadata_indexes.append(MetadataIndex(offset=start, length=self._pos - start, name=record.name))
         self._f.flush()
 
-    def _file_chunk(self, raw: bytearray, used: list[tuple[int, bytes]]) -> None:
+    def _file_chunk(self, raw: bytearray, used: list[tuple[int, bytes]], time_range: tuple[int, int] | None = None) -> None:
         packed = self._zstd.compress(raw)
-        t_lo: int | None = None
-        t_hi = 0
-        for _, pairs in used:
-            times = np.frombuffer(pairs, np.uint64)[0::2]
-            lo, hi = int(times.min()), int(times.max())
-            t_lo = lo if t_lo is None else min(t_lo, lo)
-            t_hi = max(t_hi, hi)
-        t_lo = t_lo or 0
+        if time_range is not None:
+            t_lo, t_hi = time_range
+        else:
+            lo_hi = [(min(t), max(t)) for t in (array("Q", pairs)[0::2] for _, pairs in used)]
+            t_lo = min((lo for lo, _ in lo_hi), default=0)
+            t_hi = max((hi for _, hi in lo_hi), default=0)
         comp = _prefixed("zstd")
         body_len = 8 + 8 + 8 + 4 + len(comp) + 8 + len(packed)
         head = _CHUNK_HEAD.pack(Opcode.CHUNK, body_len, t_lo, t_hi, len(raw), zlib.crc32(raw))

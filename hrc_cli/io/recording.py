@@ -105,7 +105,9 @@ class RecordingWriter:
         self._topic_frames = dict(topic_frames or {})  # frame id per topic, overriding frame_id
         self._topics: dict[str, _Topic] = {}
         self._schema_ids: dict[str, int] = {}
-        self._chunk_t0: int | None = None
+        self._chunk_t0: int | None = None  # log time of the chunk's first message (None: no chunk open)
+        self._chunk_lo = self._chunk_hi = 0  # its messages' time range
+        self._half_checked = False
         self._closed = False
         self.messages = 0
         self._traced = False
@@ -189,12 +191,7 @@ class RecordingWriter:
         payload = cdr.encode_image(sec, nsec, self._topic_frames.get(topic, self._frame), array, encoding)
         channel_id = struct.unpack_from("<H", tp.head, 9)[0]
         head = struct.pack("<BQHIQQ", 5, len(payload) + MESSAGE_OVERHEAD - 9, channel_id, tp.seq, ns, ns)
-        t0 = self._chunk_t0
-        if t0 is None:
-            self._chunk_t0 = ns
-        elif ns - t0 >= self._flush_ns or len(self._mcap.buf) > _MAX_CHUNK_BYTES:
-            self._mcap.flush_chunk()
-            self._chunk_t0 = ns
+        self._chunk_for(ns)
         buf = self._mcap.buf
         tp.index.append(ns)
         tp.index.append(len(buf))
@@ -215,8 +212,7 @@ class RecordingWriter:
         """Write the chunk in progress now and wait until it is with the OS (the writer also closes a
         chunk every ``flush_period_s`` of recorded time, without waiting)."""
         if not self._closed:
-            self._mcap.flush_chunk()
-            self._chunk_t0 = None
+            self._flush_chunk()
             self._mcap.wait()
 
     def close(self) -> None:
@@ -227,6 +223,7 @@ class RecordingWriter:
         self._topics = {}  # any later call re-registers and raises "closed"
         err: OSError | None = None
         try:
+            self._flush_chunk()
             self._mcap.finish()
         finally:
             try:
@@ -253,23 +250,46 @@ class RecordingWriter:
             raise ValueError(
                 f"{topic}: cannot record t={t!r}, values {vals!r}: {exc} (t must be >= 0 s)"
             ) from None
-        t0 = self._chunk_t0
-        if t0 is None:
-            self._chunk_t0 = ns
-        elif ns - t0 >= self._half_ns or len(self._mcap.buf) > _MAX_CHUNK_BYTES:
-            if ns - t0 >= self._flush_ns or len(self._mcap.buf) > _MAX_CHUNK_BYTES:
-                self._mcap.flush_chunk()
-                self._chunk_t0 = ns
-            elif self._mcap.busy():
-                # the worker still writes the previous chunk half a period later (a simulation running
-                # much faster than real time): wait for it, so at most 1.5 periods are ever unwritten
-                self._mcap.wait()
+        self._chunk_for(ns)
         buf = self._mcap.buf
         tp.index.append(ns)
         tp.index.append(len(buf))
         buf += rec
         tp.seq = (tp.seq + 1) & 0xFFFFFFFF
         self.messages += 1
+
+    def _chunk_for(self, ns: int) -> None:
+        """Chunk bookkeeping before a message at ``ns``: start a chunk, or close the one in progress once
+        the recorded time has advanced ``flush_period_s`` past its first message (or it outgrew the cap);
+        track the chunk's time range (for its record, without scanning the indexes)."""
+        t0 = self._chunk_t0
+        if t0 is None:
+            self._chunk_t0 = self._chunk_lo = self._chunk_hi = ns
+            self._half_checked = False
+            return
+        if ns - t0 >= self._half_ns or len(self._mcap.buf) > _MAX_CHUNK_BYTES:
+            if ns - t0 >= self._flush_ns or len(self._mcap.buf) > _MAX_CHUNK_BYTES:
+                self._mcap.flush_chunk((self._chunk_lo, self._chunk_hi))
+                self._chunk_t0 = self._chunk_lo = self._chunk_hi = ns
+                self._half_checked = False
+                return
+            if not self._half_checked:
+                # the worker still writes the previous chunk half a period later (a simulation running
+                # much faster than real time): wait for it, so at most 1.5 periods are ever unwritten.
+                # Once it is done nothing else is handed over until this chunk closes: check once.
+                self._half_checked = True
+                if self._mcap.busy():
+                    self._mcap.wait()
+        if ns < self._chunk_lo:
+            self._chunk_lo = ns
+        elif ns > self._chunk_hi:
+            self._chunk_hi = ns
+
+    def _flush_chunk(self) -> None:
+        """Close the chunk in progress now (if any)."""
+        if self._chunk_t0 is not None:
+            self._mcap.flush_chunk((self._chunk_lo, self._chunk_hi))
+            self._chunk_t0 = None
 
     def _register(self, topic: str, kind: str, names: tuple[str, ...]) -> _Topic:
         if self._closed:
@@ -364,17 +384,8 @@ class FrameWriter:
         except (struct.error, ValueError, OverflowError, TypeError):
             self._one_by_one(t, values)  # raises the per-message error (after the messages before it, as they would)
             return
-        t0 = rec._chunk_t0
-        mcap = rec._mcap
-        if t0 is None:
-            rec._chunk_t0 = ns
-        elif ns - t0 >= rec._half_ns or len(mcap.buf) > _MAX_CHUNK_BYTES:
-            if ns - t0 >= rec._flush_ns or len(mcap.buf) > _MAX_CHUNK_BYTES:
-                mcap.flush_chunk()
-                rec._chunk_t0 = ns
-            elif mcap.busy():
-                mcap.wait()  # as RecordingWriter._put: at most 1.5 flush periods unwritten
-        buf = mcap.buf
+        rec._chunk_for(ns)
+        buf = rec._mcap.buf
         base = len(buf)
         for tp, off in zip(tps, self._offsets, strict=True):
             idx = tp.index

@@ -117,10 +117,10 @@ class _Tremor:
         )
 
 
-def _rows(a: np.ndarray) -> list[tuple[float, ...]]:
-    """The rows of a table as tuples of floats: the garbage collector stops tracking such tuples, so a
-    long plan does not make every full collection walk thousands of row lists during the control loop."""
-    return list(map(tuple, a.tolist()))
+def _flat(a: np.ndarray) -> list[float]:
+    """A table (N, k) as one flat list of floats ``[a00, a01, ..., a10, ...]``: fast to build (the plan is
+    re-anchored when the hand takes the handle) and one object for the garbage collector, not N rows."""
+    return a.ravel().tolist()
 
 
 def _floats(v: np.ndarray | list[float] | tuple[float, ...]) -> list[float]:
@@ -177,14 +177,14 @@ class PlannedOperator:
         self._tremor = _Tremor(self.p.tremor_amp, self.p.tremor_band, rng)
         self._tab = {
             "s": plan.s.tolist(),
-            "p": _rows(plan.pos),
-            "v": _rows(plan.vel),
-            "q": _rows(plan.quat),
-            "w": _rows(plan.ang_vel),
+            "p": _flat(plan.pos),  # flat tables: row i of a (N, k) table is [k i, k i + k)
+            "v": _flat(plan.vel),
+            "q": _flat(plan.quat),
+            "w": _flat(plan.ang_vel),
             "c": plan.intention.tolist(),
         }
         self._sdot = np.gradient(plan.s, plan.dt).tolist()
-        self._path = _rows(plan.path_pos)
+        self._path = _flat(plan.path_pos)
         self._n = plan.s.size
         self._tau = 0.0
         self._rate = 1.0
@@ -215,8 +215,8 @@ class PlannedOperator:
         plan.ang_vel = plan.ang_vel @ rmat.T
         plan.path_pos = (plan.path_pos - p0) @ rmat.T + np.asarray(pos, dtype=float)
         plan.quat = qt.make_continuous(qt.mul(np.broadcast_to(rot, plan.quat.shape), plan.quat))
-        self._tab.update(p=_rows(plan.pos), v=_rows(plan.vel), q=_rows(plan.quat), w=_rows(plan.ang_vel))
-        self._path = _rows(plan.path_pos)
+        self._tab.update(p=_flat(plan.pos), v=_flat(plan.vel), q=_flat(plan.quat), w=_flat(plan.ang_vel))
+        self._path = _flat(plan.path_pos)
         self._anchored = True
 
     def wrench(
@@ -340,16 +340,17 @@ class PlannedOperator:
         quaternion normalized), and its velocities times the clock rate."""
         i, w = self._index()
         tab = self._tab
-        a, b = tab["p"][i], tab["p"][i + 1]
-        hp = [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
-        a, b = tab["v"][i], tab["v"][i + 1]
-        hv = [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
-        a, b = tab["q"][i], tab["q"][i + 1]
-        q0, q1, q2, q3 = a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]), a[3] + w * (b[3] - a[3])
+        k = 3 * i
+        a0, a1, a2, b0, b1, b2 = tab["p"][k : k + 6]
+        hp = [a0 + w * (b0 - a0), a1 + w * (b1 - a1), a2 + w * (b2 - a2)]
+        a0, a1, a2, b0, b1, b2 = tab["v"][k : k + 6]
+        hv = [a0 + w * (b0 - a0), a1 + w * (b1 - a1), a2 + w * (b2 - a2)]
+        a0, a1, a2, a3, b0, b1, b2, b3 = tab["q"][4 * i : 4 * i + 8]
+        q0, q1, q2, q3 = a0 + w * (b0 - a0), a1 + w * (b1 - a1), a2 + w * (b2 - a2), a3 + w * (b3 - a3)
         n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
         qh = [q0 / n, q1 / n, q2 / n, q3 / n]
-        a, b = tab["w"][i], tab["w"][i + 1]
-        wh = [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
+        a0, a1, a2, b0, b1, b2 = tab["w"][k : k + 6]
+        wh = [a0 + w * (b0 - a0), a1 + w * (b1 - a1), a2 + w * (b2 - a2)]
         self._cur = (hp, hv, qh, wh)
         rate = self._rate
         self._cur_rate = ((hv[0] * rate, hv[1] * rate, hv[2] * rate), (wh[0] * rate, wh[1] * rate, wh[2] * rate))
@@ -368,35 +369,36 @@ class PlannedOperator:
 
     def _project(self, px: float, py: float, pz: float) -> float:
         """Robot progress along the path (m): local search from the last index, then onto the segment."""
-        path = self._path
-        m = len(path)
+        path = self._path  # flat: point j is path[3 j : 3 j + 3]
+        m = len(path) // 3
         j = self._j
-        a = path[j]
-        best = (a[0] - px) ** 2 + (a[1] - py) ** 2 + (a[2] - pz) ** 2
+        k = 3 * j
+        best = (path[k] - px) ** 2 + (path[k + 1] - py) ** 2 + (path[k + 2] - pz) ** 2
         moved = False
         while j + 1 < m:
-            a = path[j + 1]
-            nxt = (a[0] - px) ** 2 + (a[1] - py) ** 2 + (a[2] - pz) ** 2
+            k = 3 * j + 3
+            nxt = (path[k] - px) ** 2 + (path[k + 1] - py) ** 2 + (path[k + 2] - pz) ** 2
             if nxt > best:
                 break
             j, best, moved = j + 1, nxt, True
         while not moved and j > 0:
-            a = path[j - 1]
-            prv = (a[0] - px) ** 2 + (a[1] - py) ** 2 + (a[2] - pz) ** 2
+            k = 3 * j - 3
+            prv = (path[k] - px) ** 2 + (path[k + 1] - py) ** 2 + (path[k + 2] - pz) ** 2
             if prv >= best:
                 break
             j, best = j - 1, prv
         self._j = j
-        a = path[j]
-        b = path[j + 1] if j + 1 < m else a
-        c = path[j - 1] if j > 0 else a
-        tx, ty, tz = b[0] - c[0], b[1] - c[1], b[2] - c[2]
+        k = 3 * j
+        a0, a1, a2 = path[k : k + 3]
+        b0, b1, b2 = path[k + 3 : k + 6] if j + 1 < m else (a0, a1, a2)
+        c0, c1, c2 = path[k - 3 : k] if j > 0 else (a0, a1, a2)
+        tx, ty, tz = b0 - c0, b1 - c1, b2 - c2
         tn = math.sqrt(tx * tx + ty * ty + tz * tz)
         assert self.plan is not None
         ds = self.plan.ds
         if tn < 1e-12:
             return j * ds
-        along = ((px - a[0]) * tx + (py - a[1]) * ty + (pz - a[2]) * tz) / tn
+        along = ((px - a0) * tx + (py - a1) * ty + (pz - a2) * tz) / tn
         along = max(-ds, min(ds, along))
         return min(max(j * ds + along, 0.0), self.plan.length)
 
