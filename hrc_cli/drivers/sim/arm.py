@@ -215,6 +215,7 @@ class SimArm(Arm):
         self._pinv_age = 0
         self._dt = float(self.model.opt.timestep)
         self._ctrl_sub: list[list[float]] = []
+        self._kdts = [k * self._dt for k in range(1, n_sub)]  # substep offsets k dt of the servo ramp
         self._ramp = False
         self._op_seen: object = None
         self._op_fast: Any = None
@@ -223,6 +224,7 @@ class SimArm(Arm):
         self._qbuf2 = np.zeros(4)
         self._rbuf = np.zeros(3)
         self._rhs = np.zeros((6, 2))
+        self._rhs_flat = self._rhs.reshape(-1)  # a view: one assignment fills both columns
         self._lo = self.model.jnt_range[: self._nu, 0].copy()
         self._hi = self.model.jnt_range[: self._nu, 1].copy()
         c = self.ctl
@@ -370,9 +372,9 @@ class SimArm(Arm):
         t = d.time
         if self._mode == mode and self._cmd_t < t <= self._cmd_t + 2.5 * self._period:
             inv = 1.0 / (t - self._cmd_t)
-            ox, oy, oz = self._cmd_pos.tolist()
-            self._cmd_lin = np.array(((px - ox) * inv, (py - oy) * inv, (pz - oz) * inv))
-            bw, bx, by, bz = self._cmd_quat.tolist()
+            ox, oy, oz = self._cmd_pos
+            self._cmd_lin = ((px - ox) * inv, (py - oy) * inv, (pz - oz) * inv)
+            bw, bx, by, bz = self._cmd_quat
             if w * bw + x * bx + y * by + z * bz < 0.0:
                 w, x, y, z = -w, -x, -y, -z
             # world-frame rotation vector of q conj(q_prev)
@@ -382,12 +384,13 @@ class SimArm(Arm):
             dz = -w * bz + z * bw - x * by + y * bx
             sn = math.sqrt(dx * dx + dy * dy + dz * dz)
             k = (2.0 * math.atan2(sn, dw) / sn if sn > 1e-12 else 2.0) * inv
-            self._cmd_ang = np.array((k * dx, k * dy, k * dz))
+            self._cmd_ang = (k * dx, k * dy, k * dz)
         else:
             self._cmd_lin = _ZERO3
             self._cmd_ang = _ZERO3
-        self._cmd_pos = np.array((px, py, pz))
-        self._cmd_quat = np.array((w, x, y, z))
+        # plain tuples (servo/impedance read them as floats); speed/stop/hold set arrays again
+        self._cmd_pos = (px, py, pz)
+        self._cmd_quat = (w, x, y, z)
         self._cmd_t = t
         self._ff_pending = True
 
@@ -663,11 +666,11 @@ class SimArm(Arm):
                 lin = ang = _ZERO3
         else:
             if mode == _STOP:
-                self._cmd_lin = _decay(self._cmd_lin, self.ctl.stop_decel_lin * per)
-                self._cmd_ang = _decay(self._cmd_ang, self.ctl.stop_decel_ang * per)
-            lin, ang = self._cmd_lin, self._cmd_ang
-            self._cmd_pos = self._cmd_pos + lin * per
-            self._cmd_quat = _integrate_wxyz(self._cmd_quat, ang, per)
+                self._cmd_lin = _decay(np.asarray(self._cmd_lin, dtype=float), self.ctl.stop_decel_lin * per)
+                self._cmd_ang = _decay(np.asarray(self._cmd_ang, dtype=float), self.ctl.stop_decel_ang * per)
+            lin, ang = np.asarray(self._cmd_lin, dtype=float), np.asarray(self._cmd_ang, dtype=float)
+            self._cmd_pos = np.asarray(self._cmd_pos, dtype=float) + lin * per
+            self._cmd_quat = _integrate_wxyz(np.asarray(self._cmd_quat, dtype=float), ang, per)
         # The DLS pseudo-inverse J^T (J J^T + l^2 I)^-1 changes little in a few ms: refresh it
         # every ``_PINV_AGE`` seconds of simulated time (it only maps small errors and the feed-forward).
         if self._pinv_age <= 0:
@@ -678,32 +681,25 @@ class SimArm(Arm):
             self._pinv_age = self._pinv_every
         self._pinv_age -= 1
         ex, ey, ez, rx, ry, rz = self._pose_error()
-        lx, ly, lz = lin.tolist()
-        wx, wy, wz = ang.tolist()
-        rhs = self._rhs
-        rhs[:] = ((ex, lx), (ey, ly), (ez, lz), (rx, wx), (ry, wy), (rz, wz))
-        sol = (self._pinv @ rhs).tolist()
-        q = d.qpos.tolist()
-        lim, ffg = self._limits, self._ff_gain_t
+        lx, ly, lz = lin.tolist() if type(lin) is np.ndarray else lin
+        wx, wy, wz = ang.tolist() if type(ang) is np.ndarray else ang
+        self._rhs_flat[:] = (ex, lx, ey, ly, ez, lz, rx, wx, ry, wy, rz, wz)  # rhs (6, 2): [e | v*]
+        sol = (self._pinv @ self._rhs).tolist()
         # The velocity feed-forward rides in the target so the torque limit clips the total:
         # kp (q* + kv/kp qd* - q) - kv qd = kp (q* - q) + kv (qd* - qd).
         # Within the period the target moves on at qd* (substeps 1..n-1 add qd* k dt), so the
         # joints follow the ramp between commands at any control rate, not a staircase.
         out = []
         rate = []
-        for j in range(self._nu):
-            lo, hi = lim[j]
-            t = q[j] + sol[j][0]
+        for (lo, hi), fg, (de, v), qj in zip(self._limits, self._ff_gain_t, sol, d.qpos.tolist(), strict=False):  # the first nu joints
+            t = qj + de
             t = lo if t < lo else hi if t > hi else t
-            v = sol[j][1]
-            out.append(t + ffg[j] * v)
+            out.append(t + fg * v)
             rate.append(v)
         d.ctrl[:] = out
         self._ramp = any(rate)
         if self._ramp:  # targets of substeps 1..n-1: base + rate * (k dt), as floats once per period
-            dt = self._dt
-            self._ctrl_sub = [out] + [[b + r * (k * dt) for b, r in zip(out, rate, strict=True)]
-                                      for k in range(1, self.n_sub)]
+            self._ctrl_sub = [out] + [[b + r * kdt for b, r in zip(out, rate, strict=True)] for kdt in self._kdts]
 
     def _pose_error(self) -> tuple[float, float, float, float, float, float]:
         """``[p* - p; rotvec(q* conj(q))]`` of the TCP (world frame, m and rad), scalar arithmetic."""
@@ -711,7 +707,7 @@ class SimArm(Arm):
         cur = self._quat4
         mujoco.mju_mat2Quat(cur, d.site_xmat[self.tcp_site])
         bw, bx, by, bz = cur.tolist()
-        aw, ax, ay, az = self._cmd_quat.tolist()
+        aw, ax, ay, az = self._cmd_quat
         # q* conj(q), conj(q) = (bw, -bx, -by, -bz)
         dw = aw * bw + ax * bx + ay * by + az * bz
         dx = -aw * bx + ax * bw - ay * bz + az * by
@@ -722,7 +718,7 @@ class SimArm(Arm):
         sn = math.sqrt(dx * dx + dy * dy + dz * dz)
         k = 2.0 * math.atan2(sn, dw) / sn if sn > 1e-12 else 2.0
         cx, cy, cz = d.site_xpos[self.tcp_site].tolist()
-        gx, gy, gz = self._cmd_pos.tolist()
+        gx, gy, gz = self._cmd_pos
         return gx - cx, gy - cy, gz - cz, k * dx, k * dy, k * dz
 
     def _expected_unloaded(self) -> np.ndarray:
