@@ -276,8 +276,9 @@ class ControlLoop:
                 if res.samples == 0:
                     res.t_start = t
                 if reason is None and self.mode == "servo" and self._last_ref is not None:
-                    lp, sp = self._last_ref.pos, state.pos
-                    err = math.sqrt((lp[0] - sp[0]) ** 2 + (lp[1] - sp[1]) ** 2 + (lp[2] - sp[2]) ** 2)
+                    lx, ly, lz = _flat(self._last_ref.pos)
+                    sx, sy, sz = _flat(state.pos)
+                    err = math.sqrt((lx - sx) ** 2 + (ly - sy) ** 2 + (lz - sz) ** 2)
                     res.errors.append(err)
                     ctx.extra["tracking_error"] = err
                     reason = self.watchdog.tracking(err)

@@ -67,12 +67,12 @@ class Watchdog:
 
     def check(self, state: ArmState, periods_done: int) -> str | None:
         lim = self.limits
-        pos = state.pos.tolist()
         w = state.wrench.tolist()
         t = float(state.t)
-        if not (_finite(pos) and _finite(state.quat.tolist()) and _finite(w) and math.isfinite(t)):
+        # NaN and +-inf propagate through a sum (no overflow at these scales): one check per group
+        if not math.isfinite(sum(state.pos.tolist()) + sum(state.quat.tolist()) + sum(w) + t):
             return "invalid state: NaN or infinite value in pose, twist or wrench"
-        if not _finite(state.lin_vel.tolist()) or not _finite(state.ang_vel.tolist()):
+        if not math.isfinite(sum(state.lin_vel.tolist()) + sum(state.ang_vel.tolist())):
             return "invalid state: NaN or infinite value in the twist"
         if self._t0 is None:
             self._t0 = t

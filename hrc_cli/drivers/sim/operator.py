@@ -465,14 +465,24 @@ class FollowingOperator:
             self._hv = [(nx - h[0]) / dt, (ny - h[1]) / dt, (nz - h[2]) / dt]
             h = self._h = [nx, ny, nz]
             self._t_last = t
-        tp, tv = self._tremor.at(t)
+        tr = self._tremor  # tremor (see _Tremor.at), inlined
+        f = (t / tr.dt) % tr.n
+        i = int(f)
+        w = f - i
+        a0, a1, a2, b0, b1, b2 = tr.pos[3 * i : 3 * i + 6]
+        c0, c1, c2, e0, e1, e2 = tr.vel[3 * i : 3 * i + 6]
         vx, vy, vz = vel6[3], vel6[4], vel6[5]
         k, d, hv = p.follow_stiffness, p.damping * 0.25, self._hv
-        fx = k * (h[0] + tp[0] - px) + d * (hv[0] + tv[0] - vx)
-        fy = k * (h[1] + tp[1] - py) + d * (hv[1] + tv[1] - vy)
-        fz = k * (h[2] + tp[2] - pz) + d * (hv[2] + tv[2] - vz)
-        f = self._force = _clamp_norm(fx, fy, fz, p.follow_max_force)
-        return f[0], f[1], f[2], 0.0, 0.0, 0.0
+        fx = k * (h[0] + (a0 + w * (b0 - a0)) - px) + d * (hv[0] + (c0 + w * (e0 - c0)) - vx)
+        fy = k * (h[1] + (a1 + w * (b1 - a1)) - py) + d * (hv[1] + (c1 + w * (e1 - c1)) - vy)
+        fz = k * (h[2] + (a2 + w * (b2 - a2)) - pz) + d * (hv[2] + (c2 + w * (e2 - c2)) - vz)
+        n = math.sqrt(fx * fx + fy * fy + fz * fz)
+        lim = p.follow_max_force
+        if n > lim:
+            s = lim / n
+            fx, fy, fz = fx * s, fy * s, fz * s
+        self._force = (fx, fy, fz)
+        return fx, fy, fz, 0.0, 0.0, 0.0
 
     def ground_truth(self, t: float) -> dict[str, np.ndarray | float]:
         """Only the applied wrench and the hand's lag point (``hand_pos``): a passive hand has no plan,
