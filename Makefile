@@ -48,6 +48,7 @@ recordings: $(STAMP)
 
 ## test: the whole test suite (CPU only, no hardware)
 test: $(STAMP)
+	@scripts/install_osmesa.sh
 	$(PY) -m pytest
 
 ## bench: speed and accuracy side by side with the libraries people would use instead
