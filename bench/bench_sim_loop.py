@@ -12,15 +12,23 @@ Rows, all in this run on the same curtain-wall model (UR5e-like arm, 5 kg plate,
 
 Real-time factor = simulated seconds / wall seconds (and / process CPU seconds, which other jobs on
 the machine disturb less). Loop step = one period's work excluding the physics advance (state read,
-checks, reference, command, recording), p50/p99 in µs. Target (issue 3): >= 20x for teach and replay.
-Numbers, never assertions.
+checks, reference, command, recording), p50/p99 in µs; period = wall time per 2 ms period including
+the physics (mean). Target (issue 3): >= 20x for teach and replay. Numbers, never assertions.
 
-Usage: python bench/bench_sim_loop.py [--repeats 3]
+``--baseline-src DIR`` runs the same rows, in the same run, on another source tree (a directory with an
+``hrc_cli`` package, e.g. ``git worktree add /tmp/before REV``), alternating baseline and current
+repeat by repeat so both see the same machine state, and prints both tables (before / after).
+
+Usage: python bench/bench_sim_loop.py [--repeats 3] [--baseline-src DIR] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -95,22 +103,23 @@ def replay(prof, reference_factory, path: Path):
     return res, cpu
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=3)
-    args = ap.parse_args()
+Row = tuple[float, float, "dict | None", float, float]  # RTF wall, RTF cpu, step stats, tracking RMS, period µs
+
+
+def measure(repeats: int) -> dict[str, list[Row]]:
+    """All rows, ``repeats`` times each, in this process (whatever ``hrc_cli`` it imports)."""
     prof = load_profile("default")
     tmp = Path(tempfile.mkdtemp(prefix="bench_sim_loop_"))
-    rows: dict[str, list[tuple[float, float, dict | None, float]]] = {}
+    rows: dict[str, list[Row]] = {}
 
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         w, c = bare_mj_step(prof, 4.0)
-        rows.setdefault("mj_step alone", []).append((w, c, None, float("nan")))
+        rows.setdefault("mj_step alone", []).append((w, c, None, float("nan"), 1e3 / w))
     demo_path = tmp / "teach.mcap"
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         res, cpu = teach(prof, demo_path)
         rows.setdefault("teach: full loop + recording", []).append(
-            (res.realtime_factor, res.duration / cpu, res.step_stats(), float("nan")))
+            (res.realtime_factor, res.duration / cpu, res.step_stats(), float("nan"), res.wall_s / res.samples * 1e6))
     demo = read_recording(demo_path).trajectory("/tcp/pose")
     params = DmpParams.from_profile(prof)
     dmp = CartesianDMP.fit(demo, params)
@@ -125,23 +134,62 @@ def main() -> None:
         MpReference(demo, params.n_basis, period)
         refs["replay: same loop, movement_primitives DMP"] = lambda: MpReference(demo, params.n_basis, period)
     except ImportError:
-        print("movement_primitives not installed: `make bench` installs it (pip install '.[bench]')")
+        print("movement_primitives not installed: `make bench` installs it (pip install '.[bench]')", file=sys.stderr)
     for name, factory in refs.items():
-        for _ in range(args.repeats):
+        for _ in range(repeats):
             res, cpu = replay(prof, factory, tmp / "replay.mcap")
             rows.setdefault(name, []).append((res.realtime_factor, res.duration / cpu, res.step_stats(),
-                                              res.tracking()["rms_m"]))
+                                              res.tracking()["rms_m"], res.wall_s / res.samples * 1e6))
+    return rows
 
-    print(f"\nsimulated operator + UR5e-like arm + 5 kg panel, 1 ms physics, 500 Hz loop; median of {args.repeats}")
-    print(f"{'loop':46s} {'RTF wall (x)':>12s} {'RTF cpu (x)':>12s} {'step p50 (µs)':>14s} {'step p99 (µs)':>14s} {'track RMS (mm)':>15s}")
+
+def table(rows: dict[str, list[Row]], title: str) -> None:
+    print(f"\n{title}")
+    print(f"{'loop':46s} {'RTF wall (x)':>12s} {'RTF cpu (x)':>12s} {'period (µs)':>12s} {'step p50 (µs)':>14s} "
+          f"{'step p99 (µs)':>14s} {'track RMS (mm)':>15s}")
     for name, vals in rows.items():
         wall = float(np.median([v[0] for v in vals]))
         cpu = float(np.median([v[1] for v in vals]))
+        per = float(np.median([v[4] for v in vals]))
         st = [v[2] for v in vals if v[2] is not None]
         p50 = float(np.median([s["p50_us"] for s in st])) if st else float("nan")
         p99 = float(np.median([s["p99_us"] for s in st])) if st else float("nan")
         rms = float(np.median([v[3] for v in vals])) * 1e3
-        print(f"{name:46s} {wall:12.1f} {cpu:12.1f} {p50:14.1f} {p99:14.1f} {rms:15.3f}")
+        print(f"{name:46s} {wall:12.1f} {cpu:12.1f} {per:12.1f} {p50:14.1f} {p99:14.1f} {rms:15.3f}")
+
+
+def _subprocess_rows(src: str | None, repeats: int) -> dict[str, list[Row]]:
+    """The rows measured by a fresh interpreter importing ``hrc_cli`` from ``src`` (None: this tree)."""
+    env = dict(os.environ)
+    if src is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(Path(src).resolve()), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    out = subprocess.run([sys.executable, __file__, "--json", "--repeats", str(repeats)], env=env,
+                         capture_output=True, text=True, check=True).stdout
+    return {k: [tuple(r) for r in v] for k, v in json.loads(out).items()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--baseline-src", default=None, help="source tree to compare with, in the same run")
+    ap.add_argument("--json", action="store_true", help="print the raw rows as JSON (used by --baseline-src)")
+    args = ap.parse_args()
+    head = (f"simulated operator + UR5e-like arm + 5 kg panel, 1 ms physics, 500 Hz loop; median of {args.repeats}; "
+            f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+    if args.json:
+        print(json.dumps(measure(args.repeats)))
+        return
+    if args.baseline_src is None:
+        table(measure(args.repeats), head)
+    else:  # alternate before / after, one repeat each, so both see the same machine state
+        before: dict[str, list[Row]] = {}
+        after: dict[str, list[Row]] = {}
+        for _ in range(args.repeats):
+            for src, acc in ((args.baseline_src, before), (None, after)):
+                for k, v in _subprocess_rows(src, 1).items():
+                    acc.setdefault(k, []).extend(v)
+        table(before, f"BEFORE ({args.baseline_src}): {head}")
+        table(after, f"AFTER (this tree): {head}")
     print("target: teach and replay >= 20x with the full loop and recording (issue 3)")
 
 

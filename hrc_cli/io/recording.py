@@ -47,6 +47,8 @@ _MAX_CHUNK_BYTES = 4 << 20  # also close a chunk this big, whatever the recorded
 _NS = 1_000_000_000
 _ENCAP = cdr.ENCAP_LE
 _ND = np.ndarray
+_TIMES = struct.Struct("<QQ")  # log time, publish time (ns)
+_STAMP = struct.Struct("<4siI")  # CDR encapsulation, header stamp sec, nanosec
 
 
 class _Topic:
@@ -352,7 +354,10 @@ class FrameWriter:
             self._spec.append((topic, kind))
         self._tps = tps
         self._widths = [tp.lay.k for tp in tps]
-        self._struct = struct.Struct("<" + "".join(tp.struct.format[1:] for tp in tps))
+        # per topic: record head, sequence, then the frame's common bytes (log/publish time; encapsulation
+        # and stamp) packed once per frame, then the topic's constant bytes and its float64 values
+        self._struct = struct.Struct("<" + "".join(f"11sI16s12s{len(tp.blob)}s{tp.lay.k}d" for tp in tps))
+        assert self._struct.size == sum(tp.struct.size for tp in tps)
         offs, o = [], 0
         for tp in tps:
             offs.append(o)
@@ -374,11 +379,12 @@ class FrameWriter:
         try:
             ns = round(t * 1e9)
             sec, nsec = divmod(ns, _NS)
+            times, stamp = _TIMES.pack(ns, ns), _STAMP.pack(_ENCAP, sec, nsec)
             args: list[Any] = []
             for tp, k, v in zip(tps, self._widths, values, strict=True):
                 if len(v) != k:
                     raise ValueError(f"{tp.lay.schema}: expected {k} values, got {len(v)}")
-                args += (tp.head, tp.seq, ns, ns, _ENCAP, sec, nsec, tp.blob)
+                args += (tp.head, tp.seq, times, stamp, tp.blob)
                 args += v
             packed = self._struct.pack(*args)
         except (struct.error, ValueError, OverflowError, TypeError):
