@@ -211,6 +211,8 @@ class SimArm(Arm):
         self._xfrc_h = np.zeros(6)
         self._hpos = np.zeros(3)
         self._hmat = np.zeros(9)
+        self._tpos = np.zeros(3)  # persistent views of the TCP site's position and frame (set in start)
+        self._tmat = np.zeros(9)
         self._pinv = np.zeros((self.model.nv, 6))
         self._pinv_age = 0
         self._dt = float(self.model.opt.timestep)
@@ -219,6 +221,7 @@ class SimArm(Arm):
         self._ramp = False
         self._op_seen: object = None
         self._op_fast: Any = None
+        self._op_turns = True
         self._pinv_every = max(1, int(_PINV_AGE / self._period + 1e-9))
         self._qbuf1 = np.zeros(4)
         self._qbuf2 = np.zeros(4)
@@ -307,6 +310,8 @@ class SimArm(Arm):
         self._xfrc_h = d.xfrc_applied[self.handle_body]
         self._hpos = d.site_xpos[self.handle_site]
         self._hmat = d.site_xmat[self.handle_site]
+        self._tpos = d.site_xpos[self.tcp_site]
+        self._tmat = d.site_xmat[self.tcp_site]
         self._step = 0
         self._state = None
         self._gains_from_inertia()
@@ -328,13 +333,13 @@ class SimArm(Arm):
         if self._state is not None and self._state_step == self._step:
             return self._state
         q4, v6 = self._quat4s, self._vel6
-        mujoco.mju_mat2Quat(q4, d.site_xmat[self.tcp_site])
+        mujoco.mju_mat2Quat(q4, self._tmat)
         mujoco.mj_objectVelocity(self.model, d, _SITE, self.tcp_site, v6, 0)
         w, x, y, z = q4.tolist()
         v = v6.tolist()
         st = ArmState(
             t=d.time,
-            pos=d.site_xpos[self.tcp_site].copy(),
+            pos=self._tpos.copy(),
             quat=np.array((x, y, z, w)),
             lin_vel=np.array(v[3:]),
             ang_vel=np.array(v[:3]),
@@ -449,7 +454,9 @@ class SimArm(Arm):
         if op is not self._op_seen:
             self._op_seen = op
             self._op_fast = _fast_wrench(op)
+            self._op_turns = self._op_fast is None or getattr(op, "uses_orientation", True)
         fast = self._op_fast
+        turns = self._op_turns  # False: the operator ignores the handle's orientation (fast path only)
         if isinstance(op, NullOperator):
             op = None
         hs = self.handle_site
@@ -465,11 +472,12 @@ class SimArm(Arm):
                 self._ramp = False
                 self._control()
             if op is not None:
-                mujoco.mju_mat2Quat(quat4, hmat)
+                if turns:
+                    mujoco.mju_mat2Quat(quat4, hmat)
                 mujoco.mj_objectVelocity(m, d, _SITE, hs, vel6, 0)
                 try:
                     if fast is not None:  # the operator's float path: no arrays per substep
-                        out = fast(d.time, hpos.tolist(), quat4.tolist(), vel6.tolist())
+                        out = fast(d.time, hpos.tolist(), quat4.tolist() if turns else _ID_WXYZ, vel6.tolist())
                         ok = math.isfinite(out[0] + out[1] + out[2] + out[3] + out[4] + out[5])
                         xfrc[:] = out if ok else 0.0
                     else:
@@ -703,9 +711,8 @@ class SimArm(Arm):
 
     def _pose_error(self) -> tuple[float, float, float, float, float, float]:
         """``[p* - p; rotvec(q* conj(q))]`` of the TCP (world frame, m and rad), scalar arithmetic."""
-        d = self._need()
         cur = self._quat4
-        mujoco.mju_mat2Quat(cur, d.site_xmat[self.tcp_site])
+        mujoco.mju_mat2Quat(cur, self._tmat)
         bw, bx, by, bz = cur.tolist()
         aw, ax, ay, az = self._cmd_quat
         # q* conj(q), conj(q) = (bw, -bx, -by, -bz)
@@ -717,7 +724,7 @@ class SimArm(Arm):
             dw, dx, dy, dz = -dw, -dx, -dy, -dz
         sn = math.sqrt(dx * dx + dy * dy + dz * dz)
         k = 2.0 * math.atan2(sn, dw) / sn if sn > 1e-12 else 2.0
-        cx, cy, cz = d.site_xpos[self.tcp_site].tolist()
+        cx, cy, cz = self._tpos.tolist()
         gx, gy, gz = self._cmd_pos
         return gx - cx, gy - cy, gz - cz, k * dx, k * dy, k * dz
 
@@ -883,6 +890,7 @@ class SimWrenchSensor(WrenchSensor):
 
 
 _ZERO3 = np.zeros(3)
+_ID_WXYZ = [1.0, 0.0, 0.0, 0.0]
 _SITE = int(mujoco.mjtObj.mjOBJ_SITE)
 _PINV_AGE = 0.008  # s
 _SAT = tuple(0.999 * t for t in TORQUE_LIMIT)

@@ -429,6 +429,9 @@ class FollowingOperator:
     h_dot = (p - h) / follow_time;  F = K_f (h + tremor - p) + D (h_dot + tremor_dot - v), |F| <= follow_max_force.
     """
 
+    #: no torque, so the handle's orientation is not needed (``SimArm`` skips computing it per substep)
+    uses_orientation = False
+
     def __init__(self, params: OperatorParams, *, seed: int = 0) -> None:
         self.p = params
         self.seed = int(seed)
