@@ -42,6 +42,7 @@ def record(
 
     With --render each reach also gets /camera/color (rgb8) and /camera/depth (16UC1, mm) images.
     Example: hrc intent record --driver sim --task slots -n 1200 -o recordings/slots/ --seed 0
+
     Example: hrc intent record --render --jobs 2 -n 600 -o recordings/slots-rgbd/
     """
     from hrc_cli.drivers.sim.worker import SimulatedWorker, WorkerParams, slots_from_profile
@@ -92,6 +93,7 @@ def train_cmd(
     """Train OptiNet or HandNet (Eqs. 4-6, RMSprop 1e-4, batch 20, early stop after 40 epochs) and plot the validation curve.
 
     Example: hrc intent train recordings/slots/ -o models/optinet.pt
+
     Example: hrc intent train recordings/slots-rgbd/ --net handnet -o models/handnet.pt
     """
     if net not in ("optinet", "handnet"):
@@ -145,6 +147,7 @@ def eval_cmd(
     """Accuracy after 25/50/75/100 % of each motion, the four confusion matrices (Fig. 6) and Fig. 7.
 
     Example: hrc intent eval models/optinet.pt recordings/slots/
+
     Example: hrc intent eval models/handnet.pt recordings/slots-rgbd/ --with models/optinet-rgbd.pt
     """
     from hrc_cli.intent.lstm import require_torch

@@ -174,6 +174,7 @@ def add_commands(app: typer.Typer) -> None:
         """Stream RGB-D frames at 30 Hz through HandNet, one probability vector per frame, and time it.
 
         Example: hrc intent stream models/handnet.pt --camera sim --slot 3
+
         Example: hrc intent stream models/handnet.pt --camera realsense --seconds 10
         """
         from hrc_cli.intent.lstm import require_torch
