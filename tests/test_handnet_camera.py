@@ -10,7 +10,7 @@ import pytest
 from conftest import REPO
 
 from hrc_cli.errors import DeviceError, HrcError
-from hrc_cli.intent.lstm import camera
+from hrc_cli.drivers import camera
 
 
 def test_realsense_without_package_says_what_to_install(monkeypatch):

@@ -181,7 +181,7 @@ def add_commands(app: typer.Typer) -> None:
 
         require_torch()
         from hrc_cli.commands.intent import _profile
-        from hrc_cli.intent.lstm.camera import open_camera
+        from hrc_cli.drivers.camera import open_camera
         from hrc_cli.intent.lstm.handnet import HandNetStream
 
         ui = Ui(json_mode=json_out)
