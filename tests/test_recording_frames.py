@@ -109,14 +109,19 @@ def test_the_loop_records_the_same_through_a_recorder_without_frames(tmp_path):
     assert {"/tcp/pose", "/tcp/twist", "/tcp/wrench", "/reference/pose", "/control/state"} <= set(r.streams)
 
 
-def test_the_heap_is_frozen_only_while_a_run_lasts():
+class _FreezingArm(FakeArm):
+    freeze_heap = True  # as SimArm
+
+
+def test_the_heap_is_frozen_only_while_a_run_lasts_and_only_when_the_arm_asks():
     base = gc.get_freeze_count()
-    seen = []
-    arm = FakeArm()
-    loop = ControlLoop(arm, LIMITS, mode="servo", after_step=[lambda ctx: seen.append(gc.get_freeze_count())])
-    loop.run(Line(arm.pos.copy(), duration=0.02))
-    assert seen and min(seen) > base  # frozen during the run ...
-    assert gc.get_freeze_count() == base  # ... and given back after it
+    for arm_type, frozen in ((_FreezingArm, True), (FakeArm, False)):
+        seen: list[int] = []
+        arm = arm_type()
+        loop = ControlLoop(arm, LIMITS, mode="servo", after_step=[lambda ctx, seen=seen: seen.append(gc.get_freeze_count())])
+        loop.run(Line(arm.pos.copy(), duration=0.02))
+        assert seen and (min(seen) > base) == frozen  # frozen during the run (SimArm) or never (real drivers) ...
+        assert gc.get_freeze_count() == base  # ... and given back after it
     with frozen_heap():
         inner = gc.get_freeze_count()
         with frozen_heap():  # nested (a loop run from a hook): still frozen until the outer block ends

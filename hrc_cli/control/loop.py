@@ -243,10 +243,14 @@ class ControlLoop:
         """Run until ``duration`` (s of arm time), the reference is done (+ ``settle`` s), ``stop_when``,
         a safety stop or Ctrl+C. ``progress(seconds_done)`` is called about every 0.1 s of arm time.
 
-        The heap that exists when the run starts is frozen for the garbage collector meanwhile
-        (:func:`frozen_heap`): a full collection would otherwise walk the ~10^5 objects of the loaded
-        libraries, 10-40 ms on a busy 2-core host, i.e. 5-20 missed periods at 500 Hz."""
-        with frozen_heap():
+        For an arm whose ``freeze_heap`` attribute is true (the simulation), the heap that exists when
+        the run starts is frozen for the garbage collector meanwhile (:func:`frozen_heap`): a full
+        collection would otherwise walk the ~10^5 objects of the loaded libraries and the operator's
+        tables, 40-100 ms on a busy 2-core host, i.e. a third of a 5 s teach at 20x. Real drivers
+        keep the collector as it is (with ur_rtde's threads, a frozen heap delayed the closing
+        ``stopScript`` in the fake-controller tests)."""
+        freeze = bool(getattr(self.arm, "freeze_heap", False))
+        with frozen_heap() if freeze else contextlib.nullcontext():
             return self._run(reference, duration=duration, settle=settle, stop_when=stop_when, progress=progress)
 
     def _run(

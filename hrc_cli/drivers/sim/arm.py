@@ -148,6 +148,8 @@ class SimArm(Arm):
     """The simulated UR5e-like arm with its task tool, F/T sensor and (optionally) an operator."""
 
     name = "sim"
+    #: ControlLoop freezes the heap for the garbage collector during a run (see ``ControlLoop.run``)
+    freeze_heap = True
 
     def __init__(
         self,
