@@ -262,3 +262,26 @@ def test_an_exception_in_a_hook_stops_the_arm_and_propagates():
     with pytest.raises(RuntimeError, match="hook bug"):
         ControlLoop(arm, LIMITS, mode="servo", after_step=[broken]).run(Line(arm.pos.copy()))
     assert arm.stops == 1
+
+
+def test_wrench_staleness_is_time_based_for_sensors_slower_than_the_loop():
+    """A 100 Hz sensor on a 500 Hz loop repeats each reading 5 periods: wrench_stale_s tolerates it,
+    while the state's own staleness limit stays at stale_periods."""
+    import numpy as np
+
+    from hrc_cli.control.safety import SafetyLimits, Watchdog
+    from hrc_cli.drivers.base import ArmState
+
+    period = 0.002
+    dog = Watchdog(SafetyLimits(stale_periods=3, wrench_stale_s=0.016), period)
+    z3, q = np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0])
+    for k in range(40):
+        w = np.full(6, 0.1 * (k // 5))  # a new reading every 5 periods
+        assert dog.check(ArmState(k * period, z3, q, z3, z3, w), k) is None
+    frozen = np.full(6, 0.5)
+    reasons = [dog.check(ArmState((40 + k) * period, z3, q, z3, z3, frozen), 40 + k) for k in range(10)]
+    first = next(i for i, r in enumerate(reasons) if r is not None)
+    assert first == 8 and "stale wrench" in reasons[first]
+    strict = Watchdog(SafetyLimits(stale_periods=3), period)
+    out = [strict.check(ArmState(k * period, z3, q, z3, z3, np.full(6, 0.1 * (k // 5))), k) for k in range(6)]
+    assert out[3] is not None and "stale wrench" in out[3]

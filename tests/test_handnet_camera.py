@@ -9,8 +9,8 @@ import sys
 import pytest
 from conftest import REPO
 
-from hrc_cli.errors import DeviceError, HrcError
 from hrc_cli.drivers import camera
+from hrc_cli.errors import DeviceError, HrcError
 
 
 def test_realsense_without_package_says_what_to_install(monkeypatch):

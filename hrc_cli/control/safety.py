@@ -26,7 +26,8 @@ class SafetyLimits:
     max_torque: float = 15.0  # N·m
     watchdog_s: float = 0.01  # s, a state older than this (loop clock) is stale
     max_tracking_error: float = 0.05  # m
-    stale_periods: int = 3  # periods without a new state or wrench sample before stopping
+    stale_periods: int = 3  # periods without a new state (or wrench) sample before stopping
+    wrench_stale_s: float = 0.0  # s, an unchanged wrench is stale after max(this, stale_periods periods)
 
     @classmethod
     def from_profile(cls, profile: Profile) -> SafetyLimits:
@@ -41,6 +42,7 @@ class SafetyLimits:
             watchdog_s=s.float("watchdog_s", d.watchdog_s, min=1e-4, max=10.0),
             max_tracking_error=s.float("max_tracking_error", d.max_tracking_error, min=1e-4, max=10.0),
             stale_periods=s.int("stale_periods", d.stale_periods, min=1, max=1000),
+            wrench_stale_s=s.float("wrench_stale_s", d.wrench_stale_s, min=0.0, max=10.0),
         )
 
 
@@ -51,9 +53,12 @@ def _finite(values: list[float]) -> bool:
 class Watchdog:
     """Checks each state before it is used; returns a one-line reason to stop, or None.
 
-    Stale data: the state's timestamp did not advance, or the wrench did not change at all (a real
-    F/T sensor's noise changes every sample), for ``stale_periods`` consecutive periods, or the
-    state is older than ``watchdog_s`` on the loop's own clock (first state time + periods done).
+    Stale data: the state's timestamp did not advance for ``stale_periods`` consecutive periods, or
+    the wrench did not change at all (a real F/T sensor's noise changes every sample) for
+    ``max(stale_periods, wrench_stale_s / period)`` periods — a sensor slower than the loop (a
+    100 Hz FT 300 on a 500 Hz loop repeats each frame 5 times) sets ``wrench_stale_s`` rather than
+    loosening the state check — or the state is older than ``watchdog_s`` on the loop's own clock
+    (first state time + periods done).
     """
 
     def __init__(self, limits: SafetyLimits, period: float) -> None:
@@ -64,6 +69,7 @@ class Watchdog:
         self._same_t = 0
         self._same_w = 0
         self._t0: float | None = None
+        self._wrench_periods = max(limits.stale_periods, math.ceil(limits.wrench_stale_s / period - 1e-9))
 
     def check(self, state: ArmState, periods_done: int) -> str | None:
         lim = self.limits
@@ -82,7 +88,7 @@ class Watchdog:
         self._last_t, self._last_w = t, w
         if self._same_t >= lim.stale_periods:
             return f"stale state: no new sample for {self._same_t} periods ({self._same_t * self.period * 1e3:.0f} ms)"
-        if self._same_w >= lim.stale_periods:
+        if self._same_w >= self._wrench_periods:
             return f"stale wrench: the F/T reading did not change for {self._same_w} periods"
         age = self._t0 + periods_done * self.period - t
         if age > lim.watchdog_s + 1e-9:
