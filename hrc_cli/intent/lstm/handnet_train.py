@@ -14,9 +14,7 @@ issue's budget of 30 minutes on 2 CPU cores (``max_minutes`` 25 is the guard).
 
 from __future__ import annotations
 
-import copy
-import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -159,7 +157,7 @@ def train_handnet(videos: Sequence[VideoEpisode], n_classes: int, params: HandNe
         training_mode,
     )
     from hrc_cli.intent.lstm.handnet import HandNet, HandNetConfig
-    from hrc_cli.intent.lstm.train import weighted_loss
+    from hrc_cli.intent.lstm.train import run_epochs, weighted_loss
 
     if params.threads > 0:
         torch.set_num_threads(params.threads)
@@ -180,13 +178,9 @@ def train_handnet(videos: Sequence[VideoEpisode], n_classes: int, params: HandNe
     model = HandNet(cfg)
     opt = torch.optim.RMSprop(model.parameters(), lr=params.lr)
     result = HandNetResult(model=model, n_train=len(tr), n_val=len(va))
-    best_state = copy.deepcopy(model.state_dict())
-    best, since = -1.0, 0
-    t0 = time.perf_counter()
-    for epoch in range(1, params.max_epochs + 1):
-        model.train()
+
+    def batch_losses(epoch: int) -> Iterator[Any]:
         order = tr[rng.permutation(len(tr))]
-        total, nb = 0.0, 0
         for b in range(0, len(order), params.batch):
             chunk = order[b : b + params.batch]
             xs = []
@@ -194,37 +188,9 @@ def train_handnet(videos: Sequence[VideoEpisode], n_classes: int, params: HandNe
                 idx = temporal_indices(len(videos[i]), rng, params.stride_min, params.stride_max)
                 xs.append(augment(video_tensor(videos[i], idx, size), training_mode(rng, aug), rng, aug))
             s, lengths = scores(model, xs)
-            loss = weighted_loss(torch, s, torch.from_numpy(labels[chunk]), lengths)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += float(loss.item())
-            nb += 1
-        val_acc = _mean_accuracy(model, val_x, val_y)
-        row = {"epoch": epoch, "train_loss": total / max(nb, 1), "val_accuracy": val_acc,
-               "seconds": time.perf_counter() - t0}
-        result.history.append(row)
-        if val_acc > best:
-            best, since = val_acc, 0
-            best_state = copy.deepcopy(model.state_dict())
-            result.best_epoch = epoch
-        else:
-            since += 1
-        if progress is not None:
-            progress(row)
-        if since >= params.patience:
-            result.stopped = f"no validation improvement for {params.patience} epochs"
-            break
-        if time.perf_counter() - t0 > 60.0 * params.max_minutes:
-            result.stopped = f"time limit of {params.max_minutes:g} min"
-            break
-    else:
-        result.stopped = f"max_epochs = {params.max_epochs}"
-    model.load_state_dict(best_state)
-    model.eval()
-    result.best_val_accuracy = best
-    result.seconds = time.perf_counter() - t0
-    return result
+            yield weighted_loss(torch, s, torch.from_numpy(labels[chunk]), lengths)
+
+    return run_epochs(model, opt, params, batch_losses, lambda: _mean_accuracy(model, val_x, val_y), result, progress)
 
 
 def evaluate_handnet(model: Any, videos: Sequence[VideoEpisode], n_classes: int, test_stride: int = 7) -> Any:

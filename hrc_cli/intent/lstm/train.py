@@ -25,7 +25,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -167,27 +167,44 @@ def train(ds: Dataset, params: TrainParams, progress: Callable[[dict[str, float]
     opt = torch.optim.RMSprop(model.parameters(), lr=params.lr)
 
     result = TrainResult(model=model, n_train=len(train_pos), n_val=len(val_seqs))
-    best_state = copy.deepcopy(model.state_dict())
-    best, since_best = -1.0, 0
-    t0 = time.perf_counter()
-    for epoch in range(1, params.max_epochs + 1):
-        model.train()
+
+    def batch_losses(epoch: int) -> Iterator[Any]:
         idx = np.tile(np.arange(len(train_pos)), params.versions)
         rng.shuffle(idx)
-        total, nb = 0.0, 0
         for b in range(0, len(idx), params.batch):
             chunk = idx[b : b + params.batch]
             seqs = [random_subsample(train_pos[i], rng, params.stride_min, params.stride_max) for i in chunk]
             x, lengths = _pad(seqs)
             scores = model(torch.from_numpy(x))
-            loss = weighted_loss(torch, scores, torch.from_numpy(train_lab[chunk]), torch.from_numpy(lengths))
+            yield weighted_loss(torch, scores, torch.from_numpy(train_lab[chunk]), torch.from_numpy(lengths))
+
+    return run_epochs(model, opt, params, batch_losses, lambda: mean_accuracy(model, val_seqs, val_lab), result, progress)
+
+
+def run_epochs(model: Any, opt: Any, params: Any, batch_losses: Callable[[int], Iterable[Any]],
+               validate: Callable[[], float], result: Any,
+               progress: Callable[[dict[str, float]], None] | None = None) -> Any:
+    """The epoch loop shared by OptiNet and HandNet (Sec. IV-B): one optimiser step per batch loss,
+    the mean validation accuracy after each epoch, the best state kept, early stop after
+    ``params.patience`` epochs without improvement, or at ``max_minutes`` / ``max_epochs``.
+
+    ``result`` needs ``history``, ``best_epoch``, ``stopped``, ``best_val_accuracy`` and ``seconds``.
+    """
+    best_state = copy.deepcopy(model.state_dict())
+    best, since_best = -1.0, 0
+    t0 = time.perf_counter()
+    for epoch in range(1, params.max_epochs + 1):
+        model.train()
+        total, nb = 0.0, 0
+        for loss in batch_losses(epoch):
             opt.zero_grad()
             loss.backward()
             opt.step()
             total += float(loss.item())
             nb += 1
-        val_acc = mean_accuracy(model, val_seqs, val_lab)
-        row = {"epoch": epoch, "train_loss": total / max(nb, 1), "val_accuracy": val_acc}
+        val_acc = validate()
+        row = {"epoch": epoch, "train_loss": total / max(nb, 1), "val_accuracy": val_acc,
+               "seconds": time.perf_counter() - t0}
         result.history.append(row)
         if val_acc > best:
             best, since_best = val_acc, 0
