@@ -178,32 +178,43 @@ class CdrError(ValueError):
     """A message that does not decode as its schema says."""
 
 
+class _Reader:
+    """Aligned reads from a CDR body (after the 4-byte encapsulation header), with bounds checks."""
+
+    def __init__(self, data: bytes, little_endian: bool) -> None:
+        self.body = memoryview(data)[4:]
+        self.e = "<" if little_endian else ">"
+        self.off = 0
+
+    def align(self, size: int) -> int:
+        self.off = _align(self.off, size)
+        return self.off
+
+    def take(self, fmt: str, size: int, what: str = "message") -> tuple:
+        self.align(size)
+        n = struct.calcsize(self.e + fmt)
+        if self.off + n > len(self.body):
+            raise CdrError(f"{what} too short")
+        out = struct.unpack_from(self.e + fmt, self.body, self.off)
+        self.off += n
+        return out
+
+    def string(self) -> str:
+        (n,) = self.take("I", 4)
+        if n == 0 or self.off + n > len(self.body):
+            raise CdrError("bad string length")
+        raw = bytes(self.body[self.off : self.off + n - 1])
+        self.off += n
+        return raw.decode(errors="replace")
+
+
 def decode(schema: str, data: bytes) -> Decoded:
     """Decode one message of a supported schema (either CDR byte order), field by field."""
     if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
         raise CdrError("not plain CDR (bad encapsulation header)")
     le = data[1] == 1
-    e = "<" if le else ">"
-    body = memoryview(data)[4:]
-    off = 0
-
-    def take(fmt: str, size: int) -> tuple:
-        nonlocal off
-        off = _align(off, size)
-        if off + struct.calcsize(e + fmt) > len(body):
-            raise CdrError("message too short")
-        out = struct.unpack_from(e + fmt, body, off)
-        off += struct.calcsize(e + fmt)
-        return out
-
-    def string() -> str:
-        nonlocal off
-        (n,) = take("I", 4)
-        if n == 0 or off + n > len(body):
-            raise CdrError("bad string length")
-        raw = bytes(body[off : off + n - 1])
-        off += n
-        return raw.decode(errors="replace")
+    r = _Reader(data, le)
+    take, string, body = r.take, r.string, r.body
 
     sec, nanosec = take("iI", 4)
     frame_id = string()
@@ -219,8 +230,7 @@ def decode(schema: str, data: bytes) -> Decoded:
             raise CdrError("bad sequence length")
     else:
         k = sum(w for _, w in FIELDS[kind])
-    off = _align(off, 8)
-    doubles_at = off
+    doubles_at = r.align(8)
     values = take(f"{k}d", 8) if k else ()
     return Decoded(sec, nanosec, frame_id, names, tuple(values), doubles_at, le)
 
@@ -270,27 +280,11 @@ def decode_image(data: bytes) -> tuple[int, int, str, object]:
 
     if len(data) < 4 or data[0] != 0 or data[1] != 1:
         raise CdrError("not little-endian plain CDR (bad encapsulation header)")
-    body = memoryview(data)[4:]
-    off = 0
+    r = _Reader(data, True)
+    body, string = r.body, r.string
 
     def take(fmt: str, size: int) -> tuple:
-        nonlocal off
-        off = _align(off, size)
-        n = struct.calcsize("<" + fmt)
-        if off + n > len(body):
-            raise CdrError("image message too short")
-        out = struct.unpack_from("<" + fmt, body, off)
-        off += n
-        return out
-
-    def string() -> str:
-        nonlocal off
-        (n,) = take("I", 4)
-        if n == 0 or off + n > len(body):
-            raise CdrError("bad string length")
-        raw = bytes(body[off : off + n - 1])
-        off += n
-        return raw.decode(errors="replace")
+        return r.take(fmt, size, "image message")
 
     sec, nanosec = take("iI", 4)
     string()  # frame id
@@ -302,6 +296,7 @@ def decode_image(data: bytes) -> tuple[int, int, str, object]:
         raise CdrError(f"image encoding {encoding!r} not supported")
     dtype, ch = IMAGE_ENCODINGS[encoding]
     itemsize = np.dtype(dtype).itemsize
+    off = r.off
     if big or step != w * ch * itemsize or n != h * step or off + n > len(body):
         raise CdrError(f"image {w}x{h} {encoding}: inconsistent step/size")
     arr = np.frombuffer(body[off : off + n], dtype=dtype).reshape(h, w, ch) if ch > 1 else \
