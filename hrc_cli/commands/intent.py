@@ -90,7 +90,7 @@ def train_cmd(
     profile: ProfileOpt = None,
     json_out: JsonOpt = False,
 ) -> None:
-    """Train OptiNet or HandNet (Eqs. 4-6, RMSprop 1e-4, batch 20, early stop after 40 epochs) and plot the validation curve.
+    """Train OptiNet or HandNet and plot the validation curve (loss of Eqs 4-6, RMSprop 1e-4, batch 20, early stop after 40 epochs).
 
     Example: hrc intent train recordings/slots/ -o models/optinet.pt
 
