@@ -15,12 +15,13 @@ issue's budget of 30 minutes on 2 CPU cores (``max_minutes`` 25 is the guard).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from hrc_cli.intent.lstm import require_torch
+from hrc_cli.intent.lstm.train import TrainResult
 from hrc_cli.intent.lstm.video import VideoEpisode
 from hrc_cli.io.profiles import Profile
 
@@ -79,20 +80,6 @@ class HandNetParams:
         return cls(**{**p.__dict__, **{k: v for k, v in overrides.items() if v is not None}})
 
 
-@dataclass
-class HandNetResult:
-    """The trained HandNet (best validation epoch), its history and why training stopped."""
-
-    model: Any
-    history: list[dict[str, float]] = field(default_factory=list)
-    best_epoch: int = 0
-    best_val_accuracy: float = 0.0
-    stopped: str = ""
-    seconds: float = 0.0
-    n_train: int = 0
-    n_val: int = 0
-
-
 def video_tensor(v: VideoEpisode, idx: np.ndarray, size: tuple[int, int] | None = None) -> Any:
     """Frames ``idx`` of a video as the network's (T, 4, H, W) float tensor, resized to ``size`` (W, H) if larger."""
     from hrc_cli.intent.lstm.augment import INPUT_SIZE, resize_frames, to_tensor
@@ -145,7 +132,7 @@ def _split(n: int, labels: np.ndarray, n_val: int, seed: int) -> tuple[np.ndarra
 
 
 def train_handnet(videos: Sequence[VideoEpisode], n_classes: int, params: HandNetParams,
-                  progress: Callable[[dict[str, float]], None] | None = None) -> HandNetResult:
+                  progress: Callable[[dict[str, float]], None] | None = None) -> TrainResult:
     """Train HandNet on labelled videos (labels 1..m) with a held-out validation share (module doc)."""
     torch = require_torch()
     from hrc_cli.intent.lstm.augment import (
@@ -177,7 +164,7 @@ def train_handnet(videos: Sequence[VideoEpisode], n_classes: int, params: HandNe
     val_y = labels[va]
     model = HandNet(cfg)
     opt = torch.optim.RMSprop(model.parameters(), lr=params.lr)
-    result = HandNetResult(model=model, n_train=len(tr), n_val=len(va))
+    result = TrainResult(model=model, n_train=len(tr), n_val=len(va))
 
     def batch_losses(epoch: int) -> Iterator[Any]:
         order = tr[rng.permutation(len(tr))]
@@ -203,7 +190,7 @@ def evaluate_handnet(model: Any, videos: Sequence[VideoEpisode], n_classes: int,
     return evaluate_probs(predict_videos(model, xs), np.array([v.label for v in videos]), n_classes)
 
 
-def handnet_extra(n_classes: int, params: HandNetParams, result: HandNetResult, dataset: str) -> dict[str, Any]:
+def handnet_extra(n_classes: int, params: HandNetParams, result: TrainResult, dataset: str) -> dict[str, Any]:
     """Metadata stored in the model file beside the weights."""
     from hrc_cli.intent.lstm.augment import describe
 
