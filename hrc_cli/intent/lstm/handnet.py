@@ -27,11 +27,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from hrc_cli.errors import InputError
 from hrc_cli.intent.lstm.augment import INPUT_SIZE, resize_frames
+from hrc_cli.intent.lstm.model import read_model_file, restore_model, write_model_file
 
 FORMAT = "hrc-handnet"
-VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -91,52 +90,21 @@ class HandNet(nn.Module):
 
 def save_model(path: Path, model: HandNet, extra: dict[str, Any]) -> Path:
     """Versioned model file: format ``hrc-handnet``, config, weights and ``extra``."""
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create {path.parent}: {exc.strerror}") from None
     cfg = asdict(model.cfg)
     cfg["channels"] = list(cfg["channels"])
-    torch.save({"format": FORMAT, "version": VERSION, "config": cfg, "state_dict": model.state_dict(),
-                "extra": extra}, path)
-    return path
+    return write_model_file(path, FORMAT, cfg, model, extra)
 
 
 def model_format(path: Path) -> str:
     """``hrc-handnet`` or ``hrc-optinet`` (or whatever the file says); InputError if unreadable."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"model not found: {path}")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise InputError(f"{path}: not an hrc model file ({type(exc).__name__})") from None
-    return str(payload.get("format", "")) if isinstance(payload, dict) else ""
+    return str(read_model_file(path).get("format", ""))
 
 
 def load_model(path: Path) -> tuple[HandNet, dict[str, Any]]:
     """Read a HandNet model file written by :func:`save_model`; one clear line for anything else."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"model not found: {path}")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise InputError(f"{path}: not an hrc HandNet model file ({type(exc).__name__})") from None
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise InputError(f"{path}: not an hrc HandNet model file (format {payload.get('format') if isinstance(payload, dict) else None!r})")
-    if payload.get("version") != VERSION:
-        raise InputError(f"{path}: HandNet model version {payload.get('version')!r} is not supported (expected {VERSION})")
-    try:
-        cfg_d = dict(payload["config"])
-        cfg_d["channels"] = tuple(cfg_d["channels"])
-        model = HandNet(HandNetConfig(**cfg_d))
-        model.load_state_dict(payload["state_dict"])
-    except (KeyError, TypeError, RuntimeError) as exc:
-        raise InputError(f"{path}: damaged HandNet model file ({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
-    model.eval()
-    return model, dict(payload.get("extra", {}))
+    payload = read_model_file(path, FORMAT, "hrc HandNet")
+    return restore_model(path, payload, lambda cfg: HandNet(HandNetConfig(**{**cfg, "channels": tuple(cfg["channels"])})),
+                         "HandNet")
 
 
 class HandNetStream:

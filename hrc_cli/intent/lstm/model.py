@@ -14,6 +14,7 @@ This module imports torch at load time: import it only inside functions (see ``r
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -68,40 +69,58 @@ class OptiNet(nn.Module):
         return torch.softmax(self.forward(x), dim=-1)
 
 
-def save_model(path: Path, model: OptiNet, extra: dict[str, Any]) -> Path:
-    """Write a versioned model file: config, weights, normalisation and ``extra`` (labels, stride …)."""
+def write_model_file(path: Path, fmt: str, config: dict[str, Any], model: nn.Module, extra: dict[str, Any]) -> Path:
+    """Write a versioned model file (format, version, config, weights, ``extra``) for either network."""
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create {path.parent}: {exc.strerror}") from None
-    payload = {"format": FORMAT, "version": VERSION, "config": asdict(model.cfg),
-               "state_dict": model.state_dict(), "extra": extra}
-    torch.save(payload, path)
+    torch.save({"format": fmt, "version": VERSION, "config": config, "state_dict": model.state_dict(),
+                "extra": extra}, path)
     return path
 
 
-def load_model(path: Path) -> tuple[OptiNet, dict[str, Any]]:
-    """Read a model file written by :func:`save_model`; one clear line for anything else."""
+def read_model_file(path: Path, fmt: str | None = None, what: str = "hrc") -> dict[str, Any]:
+    """The payload of a model file; with ``fmt``, its format and version are checked. One line on error."""
     path = Path(path)
     if not path.exists():
         raise InputError(f"model not found: {path}")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
-        raise InputError(f"{path}: not an hrc OptiNet model file ({type(exc).__name__})") from None
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise InputError(f"{path}: not an hrc OptiNet model file (format field missing)")
-    if payload.get("version") != VERSION:
-        raise InputError(f"{path}: model file version {payload.get('version')!r} is not supported (expected {VERSION})")
+        raise InputError(f"{path}: not an {what} model file ({type(exc).__name__})") from None
+    if not isinstance(payload, dict):
+        raise InputError(f"{path}: not an {what} model file")
+    if fmt is not None:
+        if payload.get("format") != fmt:
+            raise InputError(f"{path}: not an {what} model file (format {payload.get('format')!r})")
+        if payload.get("version") != VERSION:
+            raise InputError(f"{path}: {what} model version {payload.get('version')!r} is not supported (expected {VERSION})")
+    return payload
+
+
+def restore_model(path: Path, payload: dict[str, Any], build: Callable[[dict[str, Any]], nn.Module],
+                  what: str) -> tuple[Any, dict[str, Any]]:
+    """Build the network from the payload's config and load its weights (eval mode), and its ``extra``."""
     try:
-        cfg = OptiNetConfig(**payload["config"])
-        model = OptiNet(cfg)
+        model = build(dict(payload["config"]))
         model.load_state_dict(payload["state_dict"])
     except (KeyError, TypeError, RuntimeError) as exc:
-        raise InputError(f"{path}: damaged model file ({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
+        raise InputError(f"{path}: damaged {what} model file ({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
     model.eval()
     return model, dict(payload.get("extra", {}))
+
+
+def save_model(path: Path, model: OptiNet, extra: dict[str, Any]) -> Path:
+    """Write an OptiNet model file: config, weights, normalisation and ``extra`` (labels, stride …)."""
+    return write_model_file(path, FORMAT, asdict(model.cfg), model, extra)
+
+
+def load_model(path: Path) -> tuple[OptiNet, dict[str, Any]]:
+    """Read a model file written by :func:`save_model`; one clear line for anything else."""
+    payload = read_model_file(path, FORMAT, "hrc OptiNet")
+    return restore_model(path, payload, lambda cfg: OptiNet(OptiNetConfig(**cfg)), "OptiNet")
 
 
 def check_compatible(model: OptiNet, n_classes: int, n_inputs: int, what: str) -> None:
