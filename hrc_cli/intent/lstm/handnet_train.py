@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from hrc_cli.intent.lstm import require_torch
-from hrc_cli.intent.lstm.train import TrainResult
+from hrc_cli.intent.lstm.train import TrainResult, read_training_params
 from hrc_cli.intent.lstm.video import VideoEpisode
 from hrc_cli.io.profiles import Profile
 
@@ -57,27 +57,8 @@ class HandNetParams:
             if not raw or not all(isinstance(c, int) and c > 0 for c in raw):
                 raise s.error("channels", f"expected a list of positive integers, got {raw!r}")
             channels = tuple(raw)
-        p = cls(
-            lr=s.float("lr", d.lr, min=1e-8, max=1.0),
-            batch=s.int("batch", d.batch, min=1),
-            patience=s.int("patience", d.patience, min=1),
-            max_epochs=s.int("max_epochs", d.max_epochs, min=1),
-            max_minutes=s.float("max_minutes", d.max_minutes, min=0.01),
-            stride_min=s.int("stride_min", d.stride_min, min=1),
-            stride_max=s.int("stride_max", d.stride_max, min=1),
-            test_stride=s.int("test_stride", d.test_stride, min=1),
-            val_fraction=s.float("val_fraction", d.val_fraction, min=0.01, max=0.5),
-            channels=channels,
-            fc=s.int("fc", d.fc, min=1),
-            hidden=s.int("hidden", d.hidden, min=1),
-            dropout=s.float("dropout", d.dropout, min=0.0, max=0.9),
-            heavy_fraction=s.float("heavy_fraction", d.heavy_fraction, min=0.0, max=1.0),
-            seed=s.int("seed", d.seed),
-            threads=s.int("threads", d.threads, min=0),
-        )
-        if p.stride_max < p.stride_min:
-            raise s.error("stride_max", f"must be >= stride_min ({p.stride_min})")
-        return cls(**{**p.__dict__, **{k: v for k, v in overrides.items() if v is not None}})
+        heavy = s.float("heavy_fraction", d.heavy_fraction, min=0.0, max=1.0)
+        return read_training_params(cls, s, d, overrides, channels=channels, heavy_fraction=heavy)
 
 
 def video_tensor(v: VideoEpisode, idx: np.ndarray, size: tuple[int, int] | None = None) -> Any:

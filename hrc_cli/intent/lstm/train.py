@@ -34,7 +34,7 @@ import numpy as np
 
 from hrc_cli.intent.lstm import require_torch
 from hrc_cli.intent.lstm.data import Dataset
-from hrc_cli.io.profiles import Profile
+from hrc_cli.io.profiles import Profile, Section
 
 
 @dataclass(frozen=True)
@@ -61,26 +61,33 @@ class TrainParams:
     def from_profile(cls, profile: Profile, **overrides: Any) -> TrainParams:
         s = profile.section("lstm")
         d = cls()
-        p = cls(
-            lr=s.float("lr", d.lr, min=1e-8, max=1.0),
-            batch=s.int("batch", d.batch, min=1),
-            patience=s.int("patience", d.patience, min=1),
-            max_epochs=s.int("max_epochs", d.max_epochs, min=1),
-            max_minutes=s.float("max_minutes", d.max_minutes, min=0.01),
-            stride_min=s.int("stride_min", d.stride_min, min=1),
-            stride_max=s.int("stride_max", d.stride_max, min=1),
-            test_stride=s.int("test_stride", d.test_stride, min=1),
-            versions=s.int("versions", d.versions, min=1),
-            val_fraction=s.float("val_fraction", d.val_fraction, min=0.01, max=0.5),
-            fc=s.int("fc", d.fc, min=1),
-            hidden=s.int("hidden", d.hidden, min=1),
-            dropout=s.float("dropout", d.dropout, min=0.0, max=0.9),
-            seed=s.int("seed", d.seed),
-            threads=s.int("threads", d.threads, min=0),
-        )
-        if p.stride_max < p.stride_min:
-            raise s.error("stride_max", f"must be >= stride_min ({p.stride_min})")
-        return cls(**{**p.__dict__, **{k: v for k, v in overrides.items() if v is not None}})
+        return read_training_params(cls, s, d, overrides, versions=s.int("versions", d.versions, min=1))
+
+
+def read_training_params(cls: type, s: Section, d: Any, overrides: dict[str, Any], **specific: Any) -> Any:
+    """The training keys OptiNet and HandNet share (lr, batch, patience, strides, sizes …), read and
+    validated from ``s`` with defaults from ``d``, plus the network's ``specific`` fields; then the
+    non-None ``overrides`` (command-line options) win."""
+    p = cls(
+        lr=s.float("lr", d.lr, min=1e-8, max=1.0),
+        batch=s.int("batch", d.batch, min=1),
+        patience=s.int("patience", d.patience, min=1),
+        max_epochs=s.int("max_epochs", d.max_epochs, min=1),
+        max_minutes=s.float("max_minutes", d.max_minutes, min=0.01),
+        stride_min=s.int("stride_min", d.stride_min, min=1),
+        stride_max=s.int("stride_max", d.stride_max, min=1),
+        test_stride=s.int("test_stride", d.test_stride, min=1),
+        val_fraction=s.float("val_fraction", d.val_fraction, min=0.01, max=0.5),
+        fc=s.int("fc", d.fc, min=1),
+        hidden=s.int("hidden", d.hidden, min=1),
+        dropout=s.float("dropout", d.dropout, min=0.0, max=0.9),
+        seed=s.int("seed", d.seed),
+        threads=s.int("threads", d.threads, min=0),
+        **specific,
+    )
+    if p.stride_max < p.stride_min:
+        raise s.error("stride_max", f"must be >= stride_min ({p.stride_min})")
+    return cls(**{**p.__dict__, **{k: v for k, v in overrides.items() if v is not None}})
 
 
 @dataclass
