@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from hrc_cli.errors import InputError
+from hrc_cli.report.figures import save_figure
 from hrc_cli.ui import Ui
 
 _NAMES = {1: "accelerate", 0: "constant", -1: "decelerate"}
@@ -66,9 +67,7 @@ def timeline_figure(t: np.ndarray, estimate: np.ndarray, truth: np.ndarray | Non
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(target, dpi=110)
-    plt.close(fig)
-    return target
+    return save_figure(fig, target)
 
 
 def path_figure(executed: np.ndarray, reference: np.ndarray, target: Path, *, title: str = "") -> Path:
@@ -92,9 +91,7 @@ def path_figure(executed: np.ndarray, reference: np.ndarray, target: Path, *, ti
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(target, dpi=110)
-    plt.close(fig)
-    return target
+    return save_figure(fig, target)
 
 
 def run_figures(data: Mapping[str, np.ndarray], reference: np.ndarray, out_dir: Path, stem: str,

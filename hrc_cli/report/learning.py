@@ -24,6 +24,7 @@ import numpy as np
 
 from hrc_cli.errors import InputError
 from hrc_cli.learn.metrics import normalised_path_length
+from hrc_cli.report.figures import save_figure
 from hrc_cli.ui import Ui
 
 COLUMNS = ("#", "T (s)", "nu mean", "nu max", "dev (mm)", "DM", "K min (N/m)", "K max (N/m)", "stops",
@@ -120,9 +121,7 @@ def _figures(arr: Any, cycles: list[int], out: Path) -> list[Path]:
     def save(fig: Any, name: str) -> None:
         p = out / name
         fig.tight_layout()
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        written.append(p)
+        written.append(save_figure(fig, p))
 
     # Fig. 5: positional part of the repetitions
     fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)

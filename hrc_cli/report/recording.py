@@ -19,6 +19,7 @@ import numpy as np
 
 from hrc_cli.errors import HrcError
 from hrc_cli.io.recording import Recording, Stream, read_recording
+from hrc_cli.report.figures import save_figure
 from hrc_cli.ui import Ui
 
 Section = Callable[..., dict[str, Any] | None]
@@ -164,9 +165,7 @@ def write_figures(rec: Recording, out_dir: Path) -> list[Path]:
         fig.suptitle(f"{rec.path.name}: {kind}" + (" (recovered)" if rec.recovered else ""))
         fig.tight_layout()
         target = out_dir / f"{stem}-{kind}.png"
-        fig.savefig(target, dpi=110)
-        plt.close(fig)
-        written.append(target)
+        written.append(save_figure(fig, target))
     scalars = [s for s in rec.streams.values() if s.kind == "scalars" and len(s) and s.names]
     if scalars:
         fig, axes = plt.subplots(
@@ -181,7 +180,5 @@ def write_figures(rec: Recording, out_dir: Path) -> list[Path]:
         axes[-1, 0].set_xlabel("t (s)")
         fig.tight_layout()
         target = out_dir / f"{stem}-scalars.png"
-        fig.savefig(target, dpi=110)
-        plt.close(fig)
-        written.append(target)
+        written.append(save_figure(fig, target))
     return written

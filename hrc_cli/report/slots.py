@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from hrc_cli.errors import InputError
+from hrc_cli.report.figures import save_figure
 
 
 def _load(path: Path) -> dict[str, Any]:
@@ -104,9 +105,7 @@ def fig9(data: Any, ep: dict[str, Any], demos: list[Any], path: Path) -> Path:
     axes[0].legend(fontsize=7, loc="best")
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def fig8(data: Any, ep: dict[str, Any], slots: np.ndarray, path: Path) -> Path:
@@ -135,6 +134,4 @@ def fig8(data: Any, ep: dict[str, Any], slots: np.ndarray, path: Path) -> Path:
     ax.set_title(f"Episode {ep['episode']} (top view)", fontsize=9)
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -103,11 +103,9 @@ def plot_accuracy(results: dict[str, EvalResult], path: Path, title: str = "Reco
     ax.set_title(title)
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from hrc_cli.report.figures import save_figure
+
+    return save_figure(fig, path)
 
 
 def plot_confusion(result: EvalResult, path: Path) -> Path:
@@ -134,8 +132,6 @@ def plot_confusion(result: EvalResult, path: Path) -> Path:
         ax.set_xlabel("predicted slot")
     axes[0].set_ylabel("true slot")
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from hrc_cli.report.figures import save_figure
+
+    return save_figure(fig, path)

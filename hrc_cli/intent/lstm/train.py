@@ -255,11 +255,9 @@ def plot_history(result: TrainResult, path: Path, title: str = "OptiNet training
     ax.set_title(title)
     fig.legend(loc="lower center", ncol=3, fontsize=7)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from hrc_cli.report.figures import save_figure
+
+    return save_figure(fig, path)
 
 
 def model_extra(ds: Dataset, params: TrainParams, result: TrainResult) -> dict[str, Any]:
