@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from hrc_cli.commands.common import DriverOpt, FtOpt, HostOpt, JsonOpt, ProfileOpt, SeedOpt
+from hrc_cli.commands.common import DriverOpt, FtOpt, HostOpt, JsonOpt, ProfileOpt, RealtimeOpt, SeedOpt
 from hrc_cli.errors import InputError
 from hrc_cli.io.profiles import load_profile
 from hrc_cli.sessions import SessionArgs
@@ -32,7 +32,7 @@ def collaborate(
     seed: SeedOpt = 0,
     host: HostOpt = None,
     ft: FtOpt = None,
-    realtime: Annotated[bool, typer.Option(help="Pace the simulation at wall-clock speed.")] = False,
+    realtime: RealtimeOpt = False,
     out: Annotated[Path, typer.Option("--out", "-o", help="Run directory for recordings, policy and summary.json.")] = Path("runs/collaborate"),
     json_out: JsonOpt = False,
 ) -> None:

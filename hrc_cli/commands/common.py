@@ -20,6 +20,12 @@ ProfileOpt = Annotated[
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print a machine-readable result on stdout (human output suppressed).")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="Random seed of the simulated operator and sensor noise.")]
+RealtimeOpt = Annotated[
+    bool, typer.Option("--realtime", help="Pace the simulation at wall-clock speed (default: as fast as it goes).")
+]
+RecordTimingOpt = Annotated[
+    bool, typer.Option("--record-timing", help="Also record each loop step time (µs) on /control/timing (not bit-reproducible).")
+]
 HostOpt = Annotated[
     str | None, typer.Option("--host", help="Robot controller IP address (--driver ur), e.g. 192.168.1.10.")
 ]

@@ -13,6 +13,8 @@ from hrc_cli.commands.common import (
     HostOpt,
     JsonOpt,
     ProfileOpt,
+    RealtimeOpt,
+    RecordTimingOpt,
     SeedOpt,
     existing_file,
     parse_vector,
@@ -32,10 +34,8 @@ def replay(
     tau: Annotated[float | None, typer.Option("--tau", help="Duration (s) of the motion [default: the demo's].")] = None,
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Recording to write (.mcap).")] = None,
     seed: SeedOpt = 0,
-    realtime: Annotated[bool, typer.Option("--realtime", help="Pace the simulation at wall-clock speed.")] = False,
-    record_timing: Annotated[
-        bool, typer.Option("--record-timing", help="Also record each loop step time (µs) on /control/timing (not bit-reproducible).")
-    ] = False,
+    realtime: RealtimeOpt = False,
+    record_timing: RecordTimingOpt = False,
     host: HostOpt = None,
     ft: FtOpt = None,
     json_out: JsonOpt = False,

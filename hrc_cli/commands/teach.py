@@ -7,7 +7,16 @@ from typing import Annotated
 
 import typer
 
-from hrc_cli.commands.common import DriverOpt, FtOpt, HostOpt, JsonOpt, ProfileOpt, SeedOpt
+from hrc_cli.commands.common import (
+    DriverOpt,
+    FtOpt,
+    HostOpt,
+    JsonOpt,
+    ProfileOpt,
+    RealtimeOpt,
+    RecordTimingOpt,
+    SeedOpt,
+)
 from hrc_cli.control.runs import teach_run
 from hrc_cli.errors import InputError
 from hrc_cli.io.profiles import load_profile
@@ -19,14 +28,12 @@ def teach(
     driver: DriverOpt = "sim",
     profile: ProfileOpt = None,
     seed: SeedOpt = 0,
-    realtime: Annotated[bool, typer.Option("--realtime", help="Pace the simulation at wall-clock speed [default: as fast as it goes].")] = False,
+    realtime: RealtimeOpt = False,
     duration: Annotated[
         float | None,
         typer.Option("--duration", min=0.01, help="Stop after this many seconds (s) [sim: when the operator's plan ends; real arm: Ctrl+C]."),
     ] = None,
-    record_timing: Annotated[
-        bool, typer.Option("--record-timing", help="Also record each loop step time (µs) on /control/timing (not bit-reproducible).")
-    ] = False,
+    record_timing: RecordTimingOpt = False,
     host: HostOpt = None,
     ft: FtOpt = None,
     json_out: JsonOpt = False,
