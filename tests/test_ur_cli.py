@@ -65,7 +65,7 @@ def test_teach_fit_replay_through_the_fake_ur(tmp_path, ci_profile):
         assert res.returncode == 0, res.stderr
         summary = json.loads(res.stdout)
         assert summary["stop_reason"] is None and summary["samples"] > 100, summary
-        names = fake.names()
+        names = fake.names_once_logged("STOP_SCRIPT")
         assert "TEACH_MODE" in names and "SERVOL" not in names and names[-2:] == ["END_TEACH_MODE", "STOP_SCRIPT"]
     finally:
         fake.stop()
@@ -88,7 +88,7 @@ def test_teach_fit_replay_through_the_fake_ur(tmp_path, ci_profile):
                   "-o", str(replay_path), "--json")
         assert res.returncode == 0, res.stderr
         summary = json.loads(res.stdout)
-        names = fake.names()
+        names = fake.names_once_logged("STOP_SCRIPT")
         servo = fake.commands("SERVOL")
     finally:
         fake.stop()
@@ -138,7 +138,7 @@ def test_ctrl_c_stops_motion_then_script(tmp_path, ci_profile):
             time.sleep(0.05)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
-        names = fake.names()
+        names = fake.names_once_logged("STOP_SCRIPT")
     finally:
         fake.stop()
     assert proc.returncode == 1 and "interrupted" in err
@@ -158,7 +158,7 @@ def test_teach_until_ctrl_c_keeps_the_recording_and_ends_freedrive(tmp_path, ci_
         time.sleep(1.0)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
-        names = fake.names()
+        names = fake.names_once_logged("STOP_SCRIPT")
     finally:
         fake.stop()
     assert proc.returncode == 0, err

@@ -57,7 +57,7 @@ def test_state_rate_and_clean_close(fake, profile):
         arm.wait_period()
     finally:
         arm.close()
-    names = fake.names()
+    names = fake.names_once_logged("STOP_SCRIPT")
     assert names[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]
     assert "ZERO_FT_SENSOR" in names  # the built-in sensor is zeroed when no --ft is given
 
@@ -101,7 +101,7 @@ def test_replay_loop_sends_the_reference_as_servol_targets(fake, profile):
     dots = np.abs(np.sum(got_q * np.array([e.quat for e in expected]), axis=1))
     np.testing.assert_allclose(dots, 1.0, atol=1e-9)
     np.testing.assert_allclose(got[-1, :3], goal, atol=1e-6)
-    assert fake.names()[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]
+    assert fake.names_once_logged("STOP_SCRIPT")[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]
 
 
 def test_servol_targets_are_clamped_to_safety_limits(fake, profile):
@@ -131,7 +131,7 @@ def test_teach_mode_records_the_guided_motion(fake, profile):
     assert res.stop_reason is None, res.stop_reason
     # no --ft: the wrench is the robot's own TCP force (the fake's hand pushes 8 N along the motion)
     assert np.max(np.linalg.norm(forces, axis=1)) == pytest.approx(8.0, abs=0.5)
-    names = fake.names()
+    names = fake.names_once_logged("STOP_SCRIPT")
     assert "TEACH_MODE" in names and "SERVOL" not in names
     assert names[-2:] == ["END_TEACH_MODE", "STOP_SCRIPT"]
     np.testing.assert_allclose(st.pos, [0.6, 0.0, 0.25], atol=2e-3)  # the fake's hand moved it 0.2, 0.1, -0.05
@@ -144,7 +144,7 @@ def test_speed_command_is_clamped_and_stopped(fake, profile):
         arm.wait_period()
     speedl = fake.commands("SPEEDL")
     assert speedl[0]["doubles"][0] == pytest.approx(SafetyLimits.from_profile(profile).max_tcp_speed)
-    assert fake.names()[-2:] == ["SPEED_STOP", "STOP_SCRIPT"]
+    assert fake.names_once_logged("STOP_SCRIPT")[-2:] == ["SPEED_STOP", "STOP_SCRIPT"]
 
 
 def test_nothing_listening_fails_fast_with_one_clear_line(profile):
@@ -220,7 +220,7 @@ def test_keyboard_interrupt_stops_motion_then_script(fake, profile):
         traj = min_jerk_move(st.pos, st.quat, st.pos + np.array([0.05, 0, 0]), st.quat, speed=0.05, min_duration=1.0, dt=arm.period)
         res = ControlLoop(arm, limits, mode="servo", after_step=[ctrl_c]).run(TrajectoryReference(traj))
     assert res.interrupted
-    names = fake.names()
+    names = fake.names_once_logged("STOP_SCRIPT")
     assert names.count("SERVOL") == 21
     assert names[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]
 
@@ -248,7 +248,7 @@ def test_force_above_max_force_stops_teach_and_ends_freedrive(fake, tmp_path):
         res = ControlLoop(arm, SafetyLimits.from_profile(profile), mode="teach").run(None, duration=3.0)
     assert res.stop_reason is not None and "force limit" in res.stop_reason
     assert res.duration < 1.5
-    assert fake.names()[-2:] == ["END_TEACH_MODE", "STOP_SCRIPT"]
+    assert fake.names_once_logged("STOP_SCRIPT")[-2:] == ["END_TEACH_MODE", "STOP_SCRIPT"]
 
 
 @fake_args("--protective-stop-after-servo", "30")
@@ -263,4 +263,4 @@ def test_protective_stop_ends_the_run_without_hanging(fake, profile):
     assert time.monotonic() - t0 < 10.0
     assert res.stop_reason is not None and "PROTECTIVE_STOP" in res.stop_reason, res.stop_reason
     assert 30 <= res.samples <= 30 + 10
-    assert fake.names()[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]  # still stop, then stopScript
+    assert fake.names_once_logged("STOP_SCRIPT")[-2:] == ["SERVO_STOP", "STOP_SCRIPT"]  # still stop, then stopScript

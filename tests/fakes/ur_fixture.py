@@ -7,6 +7,7 @@ import os
 import random
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +32,16 @@ class FakeUr:
 
     def names(self) -> list[str]:
         return [r["name"] for r in self.commands()]
+
+    def names_once_logged(self, last: str, timeout: float = 3.0) -> list[str]:
+        """The command names once ``last`` is the newest one logged (the fake logs on its own process,
+        so a command the driver has already sent may still be on its way), or as they are after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        names = self.names()
+        while (not names or names[-1] != last) and time.monotonic() < deadline:
+            time.sleep(0.02)
+            names = self.names()
+        return names
 
     def event(self, kind: str) -> dict | None:
         found = [r for r in self.records() if r.get("event") == kind]
