@@ -110,6 +110,32 @@ def test_stepper_matches_rollout(dmp: CartesianDMP) -> None:
     assert np.abs(qd - out.meta["ang_vel"][1:-1]).max() < 1e-4
 
 
+def test_look_ahead_gives_the_scalar_steppers_numbers(dmp: CartesianDMP) -> None:
+    """Constant steps are computed ahead in batches; interruptions (a new speed, goal, tau or phase
+    mid-batch) leave the batch at the step handed out last, so both paths give the same motion."""
+    runs = []
+    for ahead in (True, False):
+        st = dmp.stepper(goal_pos=GOAL + 0.05, tau=2.5)
+        st.look_ahead = ahead
+        out = []
+        for k in range(2500):
+            if k == 300:
+                st.goal_pos = GOAL + np.array([0.03, -0.02, 0.01])
+            if k == 500:
+                st.tau = 3.0
+            if k == 700:
+                st.set_tau(2.0, keep_velocity=True)
+            if k == 900:
+                st.phase = 0.2
+            nu = 0.5 if 1000 <= k < 1013 else 1.0  # a short slow-down
+            s = st.step(0.002, nu)
+            out.append([*s.pos, *s.quat, *s.lin_vel, *s.ang_vel, *s.lin_acc, s.phase, st.progress, float(s.done)])
+        runs.append(np.array(out))
+        assert st.last is s
+    assert runs[0][-1, -1] == 1.0  # ran past the nominal end
+    np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-11)
+
+
 def test_tau_change_mid_motion_no_phase_or_acceleration_jump(dmp: CartesianDMP) -> None:
     dt = 0.002
     st = dmp.stepper(tau=3.0)

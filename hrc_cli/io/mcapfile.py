@@ -61,7 +61,7 @@ def _prefixed(s: str) -> bytes:
 @dataclass
 class _ChannelState:
     id: int
-    index: array = field(default_factory=lambda: array("Q"))  # flat (log_time, offset) pairs
+    index: list[int] = field(default_factory=list)  # flat (log_time, offset) pairs (a list: cheapest to append to)
     count: int = 0
 
 
@@ -126,7 +126,7 @@ class ChunkedWriter:
     """Writes an MCAP file chunk by chunk; the caller appends whole message records to ``buf``.
 
     ``buf`` is the uncompressed chunk in progress; per message the caller appends ``log_time, offset``
-    to its channel's ``index`` array. ``flush_chunk()`` hands the chunk over; it is compressed, written
+    to its channel's ``index`` list. ``flush_chunk()`` hands the chunk over; it is compressed, written
     with its message indexes and the file object flushed (no fsync: a killed process loses nothing the
     OS has; a power cut may). With ``background=True`` that file side runs on a worker thread, in the
     same order, producing the same bytes; registration and bookkeeping stay on the caller's thread.
@@ -204,7 +204,7 @@ class ChunkedWriter:
         used: list[tuple[int, bytes]] = []
         for s in self._states:
             if s.index:
-                used.append((s.id, s.index.tobytes()))
+                used.append((s.id, array("Q", s.index).tobytes()))
                 s.count += len(s.index) // 2
                 del s.index[:]  # in place: the caller holds a reference to this array
         self._do(self._file_chunk, raw, used, time_range)

@@ -353,16 +353,20 @@ class FrameWriter:
             tps.append(tp)
             self._spec.append((topic, kind))
         self._tps = tps
-        self._widths = [tp.lay.k for tp in tps]
         # per topic: record head, sequence, then the frame's common bytes (log/publish time; encapsulation
         # and stamp) packed once per frame, then the topic's constant bytes and its float64 values
         self._struct = struct.Struct("<" + "".join(f"11sI16s12s{len(tp.blob)}s{tp.lay.k}d" for tp in tps))
         assert self._struct.size == sum(tp.struct.size for tp in tps)
-        offs, o = [], 0
+        # the struct's arguments, constants in place; per topic its slots: (topic, index of its sequence
+        # number, first and end index of its floats, record offset in the frame)
+        self._args: list[Any] = []
+        self._slots: list[tuple[_Topic, int, int, int, int]] = []
+        off = 0
         for tp in tps:
-            offs.append(o)
-            o += tp.struct.size
-        self._offsets = offs
+            i = len(self._args)
+            self._args += [tp.head, 0, b"", b"", tp.blob] + [0.0] * tp.lay.k
+            self._slots.append((tp, i + 1, i + 5, i + 5 + tp.lay.k, off))
+            off += tp.struct.size
         self.topics = [topic for topic, _ in self._spec]
 
     def write(self, t: float, values: Sequence[Sequence[float]]) -> None:
@@ -376,16 +380,19 @@ class FrameWriter:
         if rec._traced:  # the test hook traces message by message
             self._one_by_one(t, values)
             return
+        slots, args = self._slots, self._args
         try:
             ns = round(t * 1e9)
             sec, nsec = divmod(ns, _NS)
             times, stamp = _TIMES.pack(ns, ns), _STAMP.pack(_ENCAP, sec, nsec)
-            args: list[Any] = []
-            for tp, k, v in zip(tps, self._widths, values, strict=True):
-                if len(v) != k:
-                    raise ValueError(f"{tp.lay.schema}: expected {k} values, got {len(v)}")
-                args += (tp.head, tp.seq, times, stamp, tp.blob)
-                args += v
+            # (zip without strict=: the lengths are checked above, and the keyword costs a parse per call)
+            for (tp, i, j, e, _), v in zip(slots, values):  # noqa: B905
+                if len(v) != e - j:
+                    raise ValueError(f"{tp.lay.schema}: expected {e - j} values, got {len(v)}")
+                args[i] = tp.seq
+                args[i + 1] = times
+                args[i + 2] = stamp
+                args[j:e] = v
             packed = self._struct.pack(*args)
         except (struct.error, ValueError, OverflowError, TypeError):
             self._one_by_one(t, values)  # raises the per-message error (after the messages before it, as they would)
@@ -393,7 +400,7 @@ class FrameWriter:
         rec._chunk_for(ns)
         buf = rec._mcap.buf
         base = len(buf)
-        for tp, off in zip(tps, self._offsets, strict=True):
+        for tp, _, _, _, off in slots:
             idx = tp.index
             idx.append(ns)
             idx.append(base + off)

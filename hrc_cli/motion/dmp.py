@@ -352,16 +352,17 @@ class _Grid:
         self.pe = self.basis_e @ weights
         self.pz = self.basis_z @ weights
         self.fz = -lin.k * self.pe - lin.c * self.pz + self.f
-        self.end = (self.pe[-1].tolist(), self.pz[-1].tolist())
-        self._flat: list[float] | None = None
 
-    @property
-    def flat(self) -> list[float]:
-        """Flat scalar table for the stepper: per node ``[pe(6), pz(6), fz(6), f(3)]`` (built on first use)."""
-        if self._flat is None:
-            table = np.concatenate([self.pe, self.pz, self.fz, self.f[:, :3]], axis=1)
-            self._flat = table.ravel().tolist()
-        return self._flat
+    def scaled(self, Sp: np.ndarray, Sr: np.ndarray) -> tuple[list[float], list[float], list[float]]:
+        """The stepper's table with the start/goal scaling ``S = diag(Sp, Sr)`` applied once: per node
+        ``[S pe, S pz, S fz, Sp f]`` (21 floats, flat), and ``S pe``, ``S pz`` at the last node."""
+
+        def by_s(a: np.ndarray) -> np.ndarray:
+            return np.concatenate([a[:, :3] @ Sp.T, a[:, 3:] @ Sr.T], axis=1)
+
+        pe, pz = by_s(self.pe), by_s(self.pz)
+        table = np.concatenate([pe, pz, by_s(self.fz), self.f[:, :3] @ Sp.T], axis=1)
+        return table.ravel().tolist(), pe[-1].tolist(), pz[-1].tolist()
 
     def eval(self, u: np.ndarray, lin: _Linear) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(P_e, P_z, f)`` at progress values ``u`` (any >= 0), shape (len(u), 6)."""
@@ -636,6 +637,9 @@ def _rot_error(q: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 
 # -------------------------------------------------------------------------------- the stepper
+_AHEAD_MIN, _AHEAD_MAX = 8, 128  # steps computed ahead at a constant step size: first batch, largest
+
+
 class DmpStepper:
     """Online DMP integration: one :meth:`step` per control period (scalar math, exact).
 
@@ -669,6 +673,13 @@ class DmpStepper:
         self._H = [float(v) for v in e0] + [0.0] * 6  # e (6) then z (6); P(0) = 0
         self.last: DmpStep | None = None
         self._nu = 1.0
+        self.look_ahead = True  # False: every step through the scalar path (no batches computed ahead)
+        self._ahead: list[DmpStep] | None = None  # steps computed ahead (see step), handed out from _ahead_i
+        self._ahead_i = 0
+        self._ahead_n = _AHEAD_MIN
+        self._ahead_h = self._ahead_nu = 0.0
+        self._ahead_u: list[float] = []
+        self._ahead_H: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 6)), np.zeros((0, 6)))
         self.last = self._output(1.0)
 
     # -------------------------------------------------------------------------------- internals
@@ -677,15 +688,18 @@ class DmpStepper:
         self._lin = dmp._lin
         self._alpha_x = dmp.params.alpha_x
         self._n = dmp._grid.n
-        self._flat = dmp._grid.flat
-        self._end_e, self._end_z = dmp._grid.end
+        self._phi_h, self._phi = 0.0, (1.0, 0.0, 0.0, 1.0)
         self._g = [float(v) for v in g]
         self._gq = [float(v) for v in gq]
-        self._Sp = [float(v) for v in Sp.ravel()]
-        self._Sr = [float(v) for v in Sr.ravel()]
+        self._scale(Sp, Sr)
+
+    def _scale(self, Sp: np.ndarray, Sr: np.ndarray) -> None:
+        """Set the start/goal scaling (3x3 position, 3x3 rotation) and the grid scaled by it."""
+        self._Sp_m, self._Sr_m = np.array(Sp, dtype=float), np.array(Sr, dtype=float)
+        self._flat, self._end_e, self._end_z = self.dmp._grid.scaled(self._Sp_m, self._Sr_m)
 
     def _p(self, u: float) -> tuple[list[float], list[float], list[float]]:
-        """Unscaled (P_e, P_z) for 6 columns and f for 3 at progress u."""
+        """Scaled ``S P_e``, ``S P_z`` (6 columns) and ``Sp f`` (3) at progress u."""
         if u >= 1.0:
             p11, p12, p21, p22 = self._lin.phi(u - 1.0)
             ee, ez = self._end_e, self._end_z
@@ -715,33 +729,17 @@ class DmpStepper:
         return pe, pz, f
 
     def _state(self) -> tuple[list[float], list[float], list[float]]:
-        """Current (e (6), z (6), scaled f (3))."""
-        pe, pz, f = self._p(self._u)
+        """Current (e (6), z (6), scaled f (3)): X = H + S P(u)."""
+        self._sync()
+        pe, pz, fs = self._p(self._u)
         H = self._H
-        Sp, Sr = self._Sp, self._Sr
-        e = [0.0] * 6
-        z = [0.0] * 6
-        for r in range(3):
-            o = 3 * r
-            e[r] = H[r] + Sp[o] * pe[0] + Sp[o + 1] * pe[1] + Sp[o + 2] * pe[2]
-            z[r] = H[6 + r] + Sp[o] * pz[0] + Sp[o + 1] * pz[1] + Sp[o + 2] * pz[2]
-            e[3 + r] = H[3 + r] + Sr[o] * pe[3] + Sr[o + 1] * pe[4] + Sr[o + 2] * pe[5]
-            z[3 + r] = H[9 + r] + Sr[o] * pz[3] + Sr[o + 1] * pz[4] + Sr[o + 2] * pz[5]
-        fs = [Sp[3 * r] * f[0] + Sp[3 * r + 1] * f[1] + Sp[3 * r + 2] * f[2] for r in range(3)]
-        return e, z, fs
+        return [H[j] + pe[j] for j in range(6)], [H[6 + j] + pz[j] for j in range(6)], fs
 
     def _set_state(self, e: list[float], z: list[float]) -> None:
         """Make the current state (e, z) with the current grid, scaling and u: H = X - S P(u)."""
+        self._sync()
         pe, pz, _ = self._p(self._u)
-        Sp, Sr = self._Sp, self._Sr
-        H = [0.0] * 12
-        for r in range(3):
-            o = 3 * r
-            H[r] = e[r] - (Sp[o] * pe[0] + Sp[o + 1] * pe[1] + Sp[o + 2] * pe[2])
-            H[6 + r] = z[r] - (Sp[o] * pz[0] + Sp[o + 1] * pz[1] + Sp[o + 2] * pz[2])
-            H[3 + r] = e[3 + r] - (Sr[o] * pe[3] + Sr[o + 1] * pe[4] + Sr[o + 2] * pe[5])
-            H[9 + r] = z[3 + r] - (Sr[o] * pz[3] + Sr[o + 1] * pz[4] + Sr[o + 2] * pz[5])
-        self._H = H
+        self._H = [e[j] - pe[j] for j in range(6)] + [z[j] - pz[j] for j in range(6)]
 
     def _output(self, nu: float) -> DmpStep:
         if self._u < 1.0:
@@ -767,7 +765,7 @@ class DmpStepper:
         F = self._flat
         a = i * 21
         b = a + 21
-        # unscaled P_e, P_z (6 columns) and f (3) at u
+        # S P_e, S P_z (6 columns) and Sp f (3) at u (the table is stored scaled)
         A = F[a : a + 21]
         B = F[b : b + 21]
         pe0 = h00 * A[0] + h10 * A[6] + h01 * B[0] + h11 * B[6]
@@ -786,26 +784,9 @@ class DmpStepper:
         f1 = t1 * A[19] + t * B[19]
         f2 = t1 * A[20] + t * B[20]
         H = self._H
-        s0, s1, s2, s3, s4, s5, s6, s7, s8 = self._Sp
-        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._Sr
-        e = (
-            H[0] + s0 * pe0 + s1 * pe1 + s2 * pe2,
-            H[1] + s3 * pe0 + s4 * pe1 + s5 * pe2,
-            H[2] + s6 * pe0 + s7 * pe1 + s8 * pe2,
-            H[3] + r0 * pe3 + r1 * pe4 + r2 * pe5,
-            H[4] + r3 * pe3 + r4 * pe4 + r5 * pe5,
-            H[5] + r6 * pe3 + r7 * pe4 + r8 * pe5,
-        )
-        z = (
-            H[6] + s0 * pz0 + s1 * pz1 + s2 * pz2,
-            H[7] + s3 * pz0 + s4 * pz1 + s5 * pz2,
-            H[8] + s6 * pz0 + s7 * pz1 + s8 * pz2,
-            H[9] + r0 * pz3 + r1 * pz4 + r2 * pz5,
-            H[10] + r3 * pz3 + r4 * pz4 + r5 * pz5,
-            H[11] + r6 * pz3 + r7 * pz4 + r8 * pz5,
-        )
-        fs = (s0 * f0 + s1 * f1 + s2 * f2, s3 * f0 + s4 * f1 + s5 * f2, s6 * f0 + s7 * f1 + s8 * f2)
-        return self._pack(nu, e, z, fs)
+        e = (H[0] + pe0, H[1] + pe1, H[2] + pe2, H[3] + pe3, H[4] + pe4, H[5] + pe5)
+        z = (H[6] + pz0, H[7] + pz1, H[8] + pz2, H[9] + pz3, H[10] + pz4, H[11] + pz5)
+        return self._pack(nu, e, z, (f0, f1, f2))
 
     def _pack(self, nu: float, e: Any, z: Any, fs: Any) -> DmpStep:
         rate = nu / self._tau
@@ -853,10 +834,31 @@ class DmpStepper:
     # ---------------------------------------------------------------------------------- public
     def step(self, dt: float, nu: float = 1.0) -> DmpStep:
         """Advance by ``dt`` seconds at speed factor ``nu`` (``tau dx/dt = -alpha_x nu x``; nu = 1/∂ of
-        seed 000 Eq. 9; nu <= 0 holds still) and return the new pose, velocity and phase."""
+        seed 000 Eq. 9; nu <= 0 holds still) and return the new pose, velocity and phase.
+
+        At a constant step (same ``dt`` and ``nu``, as in a replay) the next steps are computed ahead
+        in one vectorised batch (:meth:`_fill_ahead`, the same closed form) and handed out one by one."""
         h = nu * dt / self._tau
+        ahead = self._ahead
+        if ahead is not None and not (h == self._ahead_h and nu == self._ahead_nu and self._ahead_i < len(ahead)):
+            used_up = self._ahead_i >= len(ahead)
+            self._sync()
+            if used_up:  # a whole batch at this step size: the next one may be longer
+                self._ahead_n = min(2 * self._ahead_n, _AHEAD_MAX)
+            ahead = None
+        if ahead is None and self.look_ahead and h > 0.0 and h == self._phi_h and nu == self._nu:
+            self._fill_ahead(h, nu)  # the second step in a row of this size
+            ahead = self._ahead
+        if ahead is not None:
+            i = self._ahead_i
+            self._ahead_i = i + 1
+            self._u = self._ahead_u[i]
+            self.last = out = ahead[i]
+            return out
         if h > 0.0:
-            p11, p12, p21, p22 = self._lin.phi(h)
+            if h != self._phi_h:  # exp(A h) for this step size (the same every period at constant speed)
+                self._phi_h, self._phi = h, self._lin.phi(h)
+            p11, p12, p21, p22 = self._phi
             H = self._H
             for j in range(6):
                 a, b = H[j], H[6 + j]
@@ -869,6 +871,47 @@ class DmpStepper:
         out = self._output(nu)
         self.last = out
         return out
+
+    def _fill_ahead(self, h: float, nu: float) -> None:
+        """The next ``_ahead_n`` steps of size ``h`` (progress) at speed ``nu``, vectorised: ``H`` evolves
+        as ``exp(A k h) H`` and the output is ``X = H + S P(u)`` with the rollout's formulas."""
+        n = self._ahead_n
+        s = h * np.arange(1, n + 1)
+        u = self._u + s
+        p11, p12, p21, p22 = self._lin.phi_vec(s)
+        H = np.array(self._H)
+        he = p11[:, None] * H[:6] + p12[:, None] * H[6:]
+        hz = p21[:, None] * H[:6] + p22[:, None] * H[6:]
+        pe, pz, f = self.dmp._grid.eval(u, self._lin)
+        Sp, Sr = self._Sp_m, self._Sr_m
+        e = he + np.concatenate([pe[:, :3] @ Sp.T, pe[:, 3:] @ Sr.T], axis=1)
+        z = hz + np.concatenate([pz[:, :3] @ Sp.T, pz[:, 3:] @ Sr.T], axis=1)
+        rate = nu / self._tau
+        k, c = self._lin.k, self._lin.c
+        pos = np.asarray(self._g) + e[:, :3]
+        q = quat.mul(quat.exp(0.5 * e[:, 3:]), np.asarray(self._gq))
+        lin_vel = rate * z[:, :3]
+        ang_vel = rate * _left_jacobian(e[:, 3:], z[:, 3:])
+        lin_acc = rate * rate * (f[:, :3] @ Sp.T - k * e[:, :3] - c * z[:, :3])
+        rows = (list(map(tuple, a.tolist())) for a in (pos, q, lin_vel, ang_vel, lin_acc))
+        self._ahead = list(map(DmpStep, *rows, np.exp(-self._alpha_x * u).tolist(), (u >= 1.0).tolist()))
+        self._ahead_u = u.tolist()
+        self._ahead_H = (he, hz)
+        self._ahead_h, self._ahead_i, self._ahead_nu = h, 0, nu
+
+    def _sync(self) -> None:
+        """Leave the look-ahead batch: the state (u, H) of the last step handed out, and no batch."""
+        if self._ahead is None:
+            return
+        i = self._ahead_i
+        if i > 0:
+            he, hz = self._ahead_H
+            self._H = he[i - 1].tolist() + hz[i - 1].tolist()
+            self._u = self._ahead_u[i - 1]
+            self._nu = self._ahead_nu
+        if i < len(self._ahead):  # left early (a new speed, goal, tau or phase): start small again
+            self._ahead_n = _AHEAD_MIN
+        self._ahead = None
 
     @property
     def progress(self) -> float:
@@ -909,6 +952,7 @@ class DmpStepper:
         value = float(value)
         if not (value > 0 and math.isfinite(value)):
             raise ValueError("tau must be a positive number of seconds")
+        self._sync()
         if keep_velocity:
             e, z, _ = self._state()
             r = value / self._tau
@@ -928,7 +972,7 @@ class DmpStepper:
         y = [self._g[j] + e[j] for j in range(3)]
         Sp = similarity(self.dmp.start_pos - self.dmp.goal_pos, self._start_pos - g, self.dmp.params.min_displacement)
         self._g = [float(v) for v in g]
-        self._Sp = [float(v) for v in Sp.ravel()]
+        self._scale(Sp, self._Sr_m)
         self._set_state([y[0] - g[0], y[1] - g[1], y[2] - g[2], *e[3:]], z)
 
     @property
@@ -951,7 +995,7 @@ class DmpStepper:
         r0 = _rot_error(self._start_quat, gq)
         Sr = similarity(dmp.start_rot, r0, dmp.params.min_rotation)
         self._gq = [float(v) for v in gq]
-        self._Sr = [float(v) for v in Sr.ravel()]
+        self._scale(self._Sp_m, Sr)
         self._set_state([*e[:3], *e_new.tolist()], [*z[:3], *z_new.tolist()])
 
     def switch_to(

@@ -38,6 +38,7 @@ from typing import Any, Protocol
 
 import mujoco
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 from hrc_cli.drivers.base import Arm, ArmState, SensorHealth, WrenchSample, WrenchSensor
 from hrc_cli.drivers.sim.model import JOINT_NAMES, TORQUE_LIMIT, SimModel, load_model
@@ -207,7 +208,6 @@ class SimArm(Arm):
         self._step = 0
         self._state: ArmState | None = None
         self._state_step = -1
-        self._quat4s = np.zeros(4)
         self._hquat4 = np.zeros(4)
         self._hvel6 = np.zeros(6)
         self._xfrc_h = np.zeros(6)
@@ -241,6 +241,8 @@ class SimArm(Arm):
         self._jac = np.zeros((6, self.model.nv))
         self._vel6 = np.zeros(6)
         self._quat4 = np.zeros(4)
+        self._tcp_q: list[float] = [1.0, 0.0, 0.0, 0.0]  # wxyz of the TCP at step _tcp_q_step
+        self._tcp_q_step = -1
         self._cmd_pos = np.zeros(3)
         self._cmd_quat = np.array([1.0, 0.0, 0.0, 0.0])  # wxyz
         self._cmd_lin = np.zeros(3)
@@ -316,6 +318,7 @@ class SimArm(Arm):
         self._tmat = d.site_xmat[self.tcp_site]
         self._step = 0
         self._state = None
+        self._tcp_q_step = -1
         self._gains_from_inertia()
         ft = self.ft
         self._bias = np.concatenate(
@@ -334,10 +337,9 @@ class SimArm(Arm):
         d = self._need()
         if self._state is not None and self._state_step == self._step:
             return self._state
-        q4, v6 = self._quat4s, self._vel6
-        mujoco.mju_mat2Quat(q4, self._tmat)
+        v6 = self._vel6
         mujoco.mj_objectVelocity(self.model, d, _SITE, self.tcp_site, v6, 0)
-        w, x, y, z = q4.tolist()
+        w, x, y, z = self._tcp_quat()
         v = v6.tolist()
         st = ArmState(
             t=d.time,
@@ -452,62 +454,61 @@ class SimArm(Arm):
             d.time += self._period
             self._step += 1
             return
-        op = self.operator
-        if op is not self._op_seen:
-            self._op_seen = op
-            self._op_fast = _fast_wrench(op)
-            self._op_turns = self._op_fast is None or getattr(op, "uses_orientation", True)
-        fast = self._op_fast
-        turns = self._op_turns  # False: the operator ignores the handle's orientation (fast path only)
-        if isinstance(op, NullOperator):
-            op = None
-        hs = self.handle_site
-        xfrc = self._xfrc_h
-        vel6, quat4 = self._hvel6, self._hquat4
-        hpos, hmat = self._hpos, self._hmat
-        for k in range(self.n_sub):
-            if k:
-                mujoco.mj_step1(m, d)
-                if self._ramp:
-                    d.ctrl[:] = self._ctrl_sub[k]
-            else:
-                self._ramp = False
-                self._control()
-            if op is not None:
-                if turns:
-                    mujoco.mju_mat2Quat(quat4, hmat)
-                mujoco.mj_objectVelocity(m, d, _SITE, hs, vel6, 0)
-                try:
-                    if fast is not None:  # the operator's float path: no arrays per substep
-                        out = fast(d.time, hpos.tolist(), quat4.tolist() if turns else _ID_WXYZ, vel6.tolist())
-                        ok = math.isfinite(out[0] + out[1] + out[2] + out[3] + out[4] + out[5])
-                        xfrc[:] = out if ok else 0.0
-                    else:
-                        w, x, y, z = quat4.tolist()
-                        v = vel6.tolist()
-                        f, tau = op.wrench(
-                            d.time, hpos.copy(), np.array((x, y, z, w)), np.array(v[3:]), np.array(v[:3])
-                        )
-                        xfrc[:3] = f
-                        xfrc[3:] = tau
-                        a0, a1, a2, a3, a4, a5 = xfrc.tolist()
-                        ok = math.isfinite(a0 + a1 + a2 + a3 + a4 + a5)
-                        if not ok:
-                            xfrc[:] = 0.0
-                    if not ok:
-                        self._fault = "operator model returned a non-finite wrench"
-                except Exception as exc:  # any operator failure is a fault, not a crash
-                    xfrc[:] = 0.0
-                    self._fault = f"operator model failed: {type(exc).__name__}: {exc}"
+        self._ramp = False
+        self._control()
+        self._push_operator()  # once per period, held over its substeps
+        mujoco.mj_step2(m, d)
+        for k in range(1, self.n_sub):
+            mujoco.mj_step1(m, d)
+            if self._ramp:
+                d.ctrl[:] = self._ctrl_sub[k]
             mujoco.mj_step2(m, d)
         if self._fault is None:
-            self._applied[:] = xfrc
+            self._applied[:] = self._xfrc_h
         mujoco.mj_step1(m, d)
         self._step += 1
         self._measure()
         self._check()
         if self.realtime:
             self._pace()
+
+    def _push_operator(self) -> None:
+        """The operator's wrench at the handle, from the kinematics at the start of the period, into
+        ``xfrc_applied``; a failing or non-finite operator is a fault (zero wrench), never a crash."""
+        op = self.operator
+        if op is not self._op_seen:
+            self._op_seen = op
+            self._op_fast = _fast_wrench(op)
+            self._op_turns = self._op_fast is None or getattr(op, "uses_orientation", True)
+        if isinstance(op, NullOperator):
+            return
+        m, d = self.model, self.data
+        fast = self._op_fast
+        turns = self._op_turns  # False: the operator ignores the handle's orientation (fast path only)
+        xfrc, vel6, quat4 = self._xfrc_h, self._hvel6, self._hquat4
+        if turns:
+            mujoco.mju_mat2Quat(quat4, self._hmat)
+        mujoco.mj_objectVelocity(m, d, _SITE, self.handle_site, vel6, 0)
+        try:
+            if fast is not None:  # the operator's float path: no arrays
+                out = fast(d.time, self._hpos.tolist(), quat4.tolist() if turns else _ID_WXYZ, vel6.tolist())
+                ok = math.isfinite(out[0] + out[1] + out[2] + out[3] + out[4] + out[5])
+                xfrc[:] = out if ok else 0.0
+            else:
+                w, x, y, z = quat4.tolist()
+                v = vel6.tolist()
+                f, tau = op.wrench(d.time, self._hpos.copy(), np.array((x, y, z, w)), np.array(v[3:]), np.array(v[:3]))
+                xfrc[:3] = f
+                xfrc[3:] = tau
+                a0, a1, a2, a3, a4, a5 = xfrc.tolist()
+                ok = math.isfinite(a0 + a1 + a2 + a3 + a4 + a5)
+                if not ok:
+                    xfrc[:] = 0.0
+            if not ok:
+                self._fault = "operator model returned a non-finite wrench"
+        except Exception as exc:  # any operator failure is a fault, not a crash
+            xfrc[:] = 0.0
+            self._fault = f"operator model failed: {type(exc).__name__}: {exc}"
 
     def stop(self) -> None:
         if self.data is None:
@@ -651,9 +652,9 @@ class SimArm(Arm):
         jac = self._jac
         if mode == _TEACH:
             mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.tcp_site)
-            v = jac @ d.qvel
+            v = jac.dot(d.qvel)  # ndarray.dot: half the call cost of @ on these tiny matrices
             v *= self._teach_d
-            d.qfrc_applied[:] = -(jac.T @ v)
+            d.qfrc_applied[:] = -jac.T.dot(v)
             return
         if mode == _IMPEDANCE:
             mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.tcp_site)
@@ -664,8 +665,8 @@ class SimArm(Arm):
                 self._imp_v[:3], self._imp_v[3:] = self._cmd_lin, self._cmd_ang
             else:
                 self._imp_v[:] = 0.0
-            w = self._imp_k * err - self._imp_d * (jac @ d.qvel - self._imp_v)
-            d.qfrc_applied[:] = jac.T @ w
+            w = self._imp_k * err - self._imp_d * (jac.dot(d.qvel) - self._imp_v)
+            d.qfrc_applied[:] = jac.T.dot(w)
             return
         per = self._period
         if mode == _SERVO:
@@ -685,23 +686,25 @@ class SimArm(Arm):
         # every ``_PINV_AGE`` seconds of simulated time (it only maps small errors and the feed-forward).
         if self._pinv_age <= 0:
             mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.tcp_site)
-            a = jac @ jac.T
+            a = jac.dot(jac.T)
             a.flat[::7] += self.ctl.ik_damping**2
-            self._pinv = jac.T @ np.linalg.inv(a)
+            _, x, info = dposv(a, jac)  # Cholesky solve (J J^T + l^2 I) X = J: X^T is the pseudo-inverse
+            self._pinv = x.T if info == 0 else np.linalg.pinv(jac)  # singular only without damping
             self._pinv_age = self._pinv_every
         self._pinv_age -= 1
         ex, ey, ez, rx, ry, rz = self._pose_error()
         lx, ly, lz = lin.tolist() if type(lin) is np.ndarray else lin
         wx, wy, wz = ang.tolist() if type(ang) is np.ndarray else ang
         self._rhs_flat[:] = (ex, lx, ey, ly, ez, lz, rx, wx, ry, wy, rz, wz)  # rhs (6, 2): [e | v*]
-        sol = (self._pinv @ self._rhs).tolist()
+        sol = self._pinv.dot(self._rhs).tolist()
         # The velocity feed-forward rides in the target so the torque limit clips the total:
         # kp (q* + kv/kp qd* - q) - kv qd = kp (q* - q) + kv (qd* - qd).
         # Within the period the target moves on at qd* (substeps 1..n-1 add qd* k dt), so the
         # joints follow the ramp between commands at any control rate, not a staircase.
         out = []
         rate = []
-        for (lo, hi), fg, (de, v), qj in zip(self._limits, self._ff_gain_t, sol, d.qpos.tolist(), strict=False):  # the first nu joints
+        # (zips without strict=: the keyword costs a parse per call; qpos is longer only with a free body)
+        for (lo, hi), fg, (de, v), qj in zip(self._limits, self._ff_gain_t, sol, d.qpos.tolist()):  # noqa: B905
             t = qj + de
             t = lo if t < lo else hi if t > hi else t
             out.append(t + fg * v)
@@ -709,13 +712,18 @@ class SimArm(Arm):
         d.ctrl[:] = out
         self._ramp = any(rate)
         if self._ramp:  # targets of substeps 1..n-1: base + rate * (k dt), as floats once per period
-            self._ctrl_sub = [out] + [[b + r * kdt for b, r in zip(out, rate, strict=True)] for kdt in self._kdts]
+            self._ctrl_sub = [out] + [[b + r * kdt for b, r in zip(out, rate)] for kdt in self._kdts]  # noqa: B905
+
+    def _tcp_quat(self) -> list[float]:
+        """The TCP's orientation (w, x, y, z) at the current step, computed once per step."""
+        if self._tcp_q_step != self._step:
+            mujoco.mju_mat2Quat(self._quat4, self._tmat)
+            self._tcp_q, self._tcp_q_step = self._quat4.tolist(), self._step
+        return self._tcp_q
 
     def _pose_error(self) -> tuple[float, float, float, float, float, float]:
         """``[p* - p; rotvec(q* conj(q))]`` of the TCP (world frame, m and rad), scalar arithmetic."""
-        cur = self._quat4
-        mujoco.mju_mat2Quat(cur, self._tmat)
-        bw, bx, by, bz = cur.tolist()
+        bw, bx, by, bz = self._tcp_quat()
         aw, ax, ay, az = self._cmd_quat
         # q* conj(q), conj(q) = (bw, -bx, -by, -bz)
         dw = aw * bw + ax * bx + ay * by + az * bz

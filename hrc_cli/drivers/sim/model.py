@@ -451,6 +451,10 @@ def compile_model(task: TaskSpec, sim: SimParams) -> SimModel:
         model = mujoco.MjModel.from_xml_string(xml)
     except ValueError as exc:  # a geometry value the compiler rejects
         raise InputError(f"the [task] geometry does not compile: {exc}") from None
+    if model.npair == 0 and not (np.any(model.geom_contype) and np.any(model.geom_conaffinity)):
+        # no pair of geoms can touch (the curtain wall): skipping collision detection changes no
+        # result and saves ~10 % of a physics step
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     site = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in ("handle", "ft", "tool", "flange")}
     handle_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "handle")
     fs = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")
