@@ -286,13 +286,27 @@ def similarity(a: np.ndarray, b: np.ndarray, min_norm: float) -> np.ndarray:
 
 def _left_jacobian(e: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``J_l(e) v``: angular velocity of ``exp(e/2)`` for a rotation-vector rate ``v`` (rows)."""
-    th = np.linalg.norm(e, axis=-1, keepdims=True)
+    th2 = np.einsum("...i,...i->...", e, e)[..., None]
+    th = np.sqrt(th2)
     small = th < 1e-6
     ths = np.where(small, 1.0, th)
-    a = np.where(small, 0.5 - th**2 / 24.0, (1.0 - np.cos(ths)) / ths**2)
-    b = np.where(small, 1.0 / 6.0 - th**2 / 120.0, (ths - np.sin(ths)) / ths**3)
-    ev = np.cross(e, v)
-    return v + a * ev + b * np.cross(e, ev)
+    a = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(ths)) / (ths * ths))
+    b = np.where(small, 1.0 / 6.0 - th2 / 120.0, (ths - np.sin(ths)) / (ths * ths * ths))
+    ev = _cross(e, v)
+    return v + a * ev + b * _cross(e, ev)
+
+
+def _right_mul(b: Any) -> np.ndarray:
+    """The 4x4 matrix ``M`` with ``a * b = M a`` (Hamilton product, (x, y, z, w) order)."""
+    bx, by, bz, bw = (float(v) for v in b)
+    return np.array([[bw, bz, -by, bx], [-bz, bw, bx, by], [by, -bx, bw, bz], [-bx, -by, -bz, bw]])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (..., 3) arrays (np.cross costs ~15 µs a call in fixed overhead)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _left_jacobian_inv(e: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -353,16 +367,14 @@ class _Grid:
         self.pz = self.basis_z @ weights
         self.fz = -lin.k * self.pe - lin.c * self.pz + self.f
 
-    def scaled(self, Sp: np.ndarray, Sr: np.ndarray) -> tuple[list[float], list[float], list[float]]:
+    def scaled(self, Sp: np.ndarray, Sr: np.ndarray) -> np.ndarray:
         """The stepper's table with the start/goal scaling ``S = diag(Sp, Sr)`` applied once: per node
-        ``[S pe, S pz, S fz, Sp f]`` (21 floats, flat), and ``S pe``, ``S pz`` at the last node."""
+        ``[S pe, S pz, S fz, Sp f]``, shape (n+1, 21)."""
 
         def by_s(a: np.ndarray) -> np.ndarray:
             return np.concatenate([a[:, :3] @ Sp.T, a[:, 3:] @ Sr.T], axis=1)
 
-        pe, pz = by_s(self.pe), by_s(self.pz)
-        table = np.concatenate([pe, pz, by_s(self.fz), self.f[:, :3] @ Sp.T], axis=1)
-        return table.ravel().tolist(), pe[-1].tolist(), pz[-1].tolist()
+        return np.concatenate([by_s(self.pe), by_s(self.pz), by_s(self.fz), self.f[:, :3] @ Sp.T], axis=1)
 
     def eval(self, u: np.ndarray, lin: _Linear) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(P_e, P_z, f)`` at progress values ``u`` (any >= 0), shape (len(u), 6)."""
@@ -637,7 +649,7 @@ def _rot_error(q: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 
 # -------------------------------------------------------------------------------- the stepper
-_AHEAD_MIN, _AHEAD_MAX = 8, 128  # steps computed ahead at a constant step size: first batch, largest
+_AHEAD_MIN, _AHEAD_MAX = 32, 128  # steps computed ahead at a constant step size: first batch, largest
 
 
 class DmpStepper:
@@ -696,7 +708,9 @@ class DmpStepper:
     def _scale(self, Sp: np.ndarray, Sr: np.ndarray) -> None:
         """Set the start/goal scaling (3x3 position, 3x3 rotation) and the grid scaled by it."""
         self._Sp_m, self._Sr_m = np.array(Sp, dtype=float), np.array(Sr, dtype=float)
-        self._flat, self._end_e, self._end_z = self.dmp._grid.scaled(self._Sp_m, self._Sr_m)
+        self._table = self.dmp._grid.scaled(self._Sp_m, self._Sr_m)  # (n+1, 21): batches read it
+        self._flat = self._table.ravel().tolist()  # the scalar path reads floats
+        self._end_e, self._end_z = self._table[-1, :6].tolist(), self._table[-1, 6:12].tolist()
 
     def _p(self, u: float) -> tuple[list[float], list[float], list[float]]:
         """Scaled ``S P_e``, ``S P_z`` (6 columns) and ``Sp f`` (3) at progress u."""
@@ -882,22 +896,39 @@ class DmpStepper:
         H = np.array(self._H)
         he = p11[:, None] * H[:6] + p12[:, None] * H[6:]
         hz = p21[:, None] * H[:6] + p22[:, None] * H[6:]
-        pe, pz, f = self.dmp._grid.eval(u, self._lin)
-        Sp, Sr = self._Sp_m, self._Sr_m
-        e = he + np.concatenate([pe[:, :3] @ Sp.T, pe[:, 3:] @ Sr.T], axis=1)
-        z = hz + np.concatenate([pz[:, :3] @ Sp.T, pz[:, 3:] @ Sr.T], axis=1)
+        pe, pz, fs = self._p_vec(u)
+        e, z = he + pe, hz + pz
         rate = nu / self._tau
         k, c = self._lin.k, self._lin.c
         pos = np.asarray(self._g) + e[:, :3]
-        q = quat.mul(quat.exp(0.5 * e[:, 3:]), np.asarray(self._gq))
+        half = 0.5 * e[:, 3:]  # q = exp(e/2) * g_q: a linear map of exp(e/2) for the fixed goal g_q
+        th = np.sqrt(np.einsum("ij,ij->i", half, half))[:, None]
+        a = np.concatenate([half * np.where(th > 1e-12, np.sin(th) / np.maximum(th, 1e-300), 1.0), np.cos(th)], axis=1)
+        q = a @ _right_mul(self._gq).T
         lin_vel = rate * z[:, :3]
         ang_vel = rate * _left_jacobian(e[:, 3:], z[:, 3:])
-        lin_acc = rate * rate * (f[:, :3] @ Sp.T - k * e[:, :3] - c * z[:, :3])
+        lin_acc = rate * rate * (fs - k * e[:, :3] - c * z[:, :3])
         rows = (list(map(tuple, a.tolist())) for a in (pos, q, lin_vel, ang_vel, lin_acc))
         self._ahead = list(map(DmpStep, *rows, np.exp(-self._alpha_x * u).tolist(), (u >= 1.0).tolist()))
         self._ahead_u = u.tolist()
         self._ahead_H = (he, hz)
         self._ahead_h, self._ahead_i, self._ahead_nu = h, 0, nu
+
+    def _p_vec(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_p` at many progress values: ``S P_e``, ``S P_z`` (k, 6) and ``Sp f`` (k, 3)."""
+        n, T = self._n, self._table
+        i, h00, h10, h01, h11, t = (w[:, None] for w in _hermite(u, n))
+        i = i[:, 0]
+        A, B = T[i], T[i + 1]
+        pe = h00 * A[:, :6] + h10 * A[:, 6:12] + h01 * B[:, :6] + h11 * B[:, 6:12]
+        pz = h00 * A[:, 6:12] + h10 * A[:, 12:18] + h01 * B[:, 6:12] + h11 * B[:, 12:18]
+        fs = (1.0 - t) * A[:, 18:] + t * B[:, 18:]
+        tail = u >= 1.0
+        if tail.any():  # after the nominal end: the free response of the end state, no forcing
+            p11, p12, p21, p22 = (p[:, None] for p in self._lin.phi_vec(u[tail] - 1.0))
+            ee, ez = np.asarray(self._end_e), np.asarray(self._end_z)
+            pe[tail], pz[tail], fs[tail] = p11 * ee + p12 * ez, p21 * ee + p22 * ez, 0.0
+        return pe, pz, fs
 
     def _sync(self) -> None:
         """Leave the look-ahead batch: the state (u, H) of the last step handed out, and no batch."""
