@@ -6,7 +6,7 @@ Rows (all on the same compiled UR5e-like model with the 5 kg curtain-wall plate,
                                    with numpy on 3-vectors (cross products, norms) -> ``mj_step2``
                                    (the way ANCHORS.md measured 4.6x)
   SimArm teach, no operator        ``wait_period`` + ``state`` at 500 Hz (2 substeps a period)
-  SimArm teach + operator          the same with the profile's simulated operator every substep
+  SimArm teach + operator          the same with the profile's simulated operator (once a period)
   SimArm servo (replay)            ``state`` + ``servo_pose`` (min-jerk line) + ``wait_period``
   SimArm servo at 1 kHz            the same at ``control_rate_hz = 1000``
 Per-period wall time p50/p99 (µs) for the SimArm rows; process CPU time for the factor, so other

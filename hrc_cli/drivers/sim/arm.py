@@ -1,9 +1,11 @@
 """``SimArm``: the MuJoCo arm behind the common :class:`~hrc_cli.drivers.base.Arm` interface.
 
 One control period is ``n_sub`` physics substeps (``[robot] control_rate_hz`` and ``[sim] timestep``).
-Each substep runs ``mj_step1`` → operator wrench into ``xfrc_applied`` of the handle body →
-``mj_step2``; the data is always left *after* ``mj_step1`` of the next step, so :meth:`state`
-reads kinematics consistent with ``data.time`` (a plain ``mj_step`` leaves sites one step behind).
+Each substep runs ``mj_step1`` → (servo targets; the ramp between commands) → ``mj_step2``; the
+operator's wrench goes into ``xfrc_applied`` of the handle body once per period, from the state at
+its start, and is held over its substeps (zero-order hold, like the sampled F/T reading). The data
+is always left *after* ``mj_step1`` of the next step, so :meth:`state` reads kinematics consistent
+with ``data.time`` (a plain ``mj_step`` leaves sites one step behind).
 
 Modes (like a UR e-Series seen through RTDE):
 

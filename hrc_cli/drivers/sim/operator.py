@@ -42,7 +42,7 @@ from hrc_cli.motion import quaternion as qt
 
 @runtime_checkable
 class OperatorModel(Protocol):
-    """What ``SimArm`` calls: ``reset`` per repetition, ``wrench`` every substep, ``ground_truth`` per sample."""
+    """What ``SimArm`` calls: ``reset`` per repetition, ``wrench`` every control period, ``ground_truth`` per sample."""
 
     def reset(self, episode: int) -> None: ...
 
@@ -228,7 +228,7 @@ class PlannedOperator:
     def wrench_fast(
         self, t: float, pos: list[float], quat_wxyz: list[float], vel6: list[float]
     ) -> tuple[float, float, float, float, float, float]:
-        """:meth:`wrench` on plain floats, what ``SimArm`` calls every substep (same arithmetic, no arrays).
+        """:meth:`wrench` on plain floats, what ``SimArm`` calls every control period (same arithmetic, no arrays).
 
         ``pos`` (m), ``quat_wxyz`` (MuJoCo order), ``vel6`` = angular then linear velocity (MuJoCo's
         ``mj_objectVelocity`` order); returns force (N) then torque (N·m).
@@ -429,7 +429,7 @@ class FollowingOperator:
     h_dot = (p - h) / follow_time;  F = K_f (h + tremor - p) + D (h_dot + tremor_dot - v), |F| <= follow_max_force.
     """
 
-    #: no torque, so the handle's orientation is not needed (``SimArm`` skips computing it per substep)
+    #: no torque, so the handle's orientation is not needed (``SimArm`` skips computing it)
     uses_orientation = False
 
     def __init__(self, params: OperatorParams, *, seed: int = 0) -> None:
