@@ -66,8 +66,8 @@ class _ChannelState:
 
 
 class _Worker:
-    """Runs the file side of a ``ChunkedWriter`` (compress, CRC, write, flush) on its own thread, in
-    submission order. zstd, crc32 and file writes release the GIL, so the control loop keeps running."""
+    """Runs the file writes of a ``ChunkedWriter`` on its own thread, in submission order (a disk that
+    stalls does not stall the control loop; the write releases the GIL)."""
 
     def __init__(self) -> None:
         self._q: queue.Queue[tuple[Callable[..., None], tuple] | None] = queue.Queue(maxsize=16)
@@ -128,8 +128,10 @@ class ChunkedWriter:
     ``buf`` is the uncompressed chunk in progress; per message the caller appends ``log_time, offset``
     to its channel's ``index`` list. ``flush_chunk()`` hands the chunk over; it is compressed, written
     with its message indexes and the file object flushed (no fsync: a killed process loses nothing the
-    OS has; a power cut may). With ``background=True`` that file side runs on a worker thread, in the
-    same order, producing the same bytes; registration and bookkeeping stay on the caller's thread.
+    OS has; a power cut may). The ``_file_*`` steps build the bytes on the caller's thread (compression
+    and CRCs included); with ``background=True`` only the writes and flushes run on a worker thread, in
+    the same order, giving the same bytes. The worker so needs the GIL seldom: MuJoCo releases the GIL in
+    every call, so each Python step of another thread lands in the control loop's period.
     """
 
     def __init__(
@@ -138,7 +140,7 @@ class ChunkedWriter:
         *,
         library: str,
         profile: str = "ros2",
-        level: int = 3,
+        level: int = 1,  # zstd 1: the size of level 3 on these chunks (within 0.2 %) at ~60 % of the CPU
         background: bool = False,
     ) -> None:
         self._f = stream
@@ -147,7 +149,7 @@ class ChunkedWriter:
         self._channels: list[Channel] = []
         self._states: list[_ChannelState] = []
         self._metadata_count = 0
-        # file side (touched only by the _file_* methods, in order)
+        # file side (touched only by the _file_* methods, in order, on the caller's thread)
         self._crc = 0
         self._pos = 0
         self._zstd = zstandard.ZstdCompressor(level=level)
@@ -155,27 +157,37 @@ class ChunkedWriter:
         self._metadata_indexes: list[MetadataIndex] = []
         self._t_min: int | None = None
         self._t_max = 0
+        self._pending: list[bytes] = []  # bytes built, not yet handed to the file (see _emit)
         self._worker = _Worker() if background else None
-        self._do(self._file_start, profile, library)
+        self._file_start(profile, library)
 
-    def _do(self, fn: Callable[..., None], *args: object) -> None:
+    def _emit(self) -> None:
+        """Write the bytes built so far and flush them to the OS (on the worker thread if there is one)."""
+        if not self._pending:
+            return
+        data = b"".join(self._pending)
+        self._pending = []
         if self._worker is not None:
-            self._worker.submit(fn, args)
+            self._worker.submit(self._write_out, (data,))
             return
         try:
-            fn(*args)
+            self._write_out(data)
         except OSError as exc:
             raise _io_error(exc) from None
+
+    def _write_out(self, data: bytes) -> None:
+        self._f.write(data)
+        self._f.flush()
 
     # -- registration (caller's thread) -----------------------------------------------------------------
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         self._metadata_count += 1
-        self._do(self._file_metadata, Metadata(name=name, metadata=dict(data)))
+        self._file_metadata(Metadata(name=name, metadata=dict(data)))
 
     def add_schema(self, name: str, encoding: str, data: bytes) -> int:
         schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
         self._schemas.append(schema)
-        self._do(self._file_record, schema)
+        self._file_record(schema)
         return schema.id
 
     def add_channel(self, topic: str, message_encoding: str, schema_id: int) -> _ChannelState:
@@ -187,7 +199,7 @@ class ChunkedWriter:
             schema_id=schema_id,
         )
         self._channels.append(channel)
-        self._do(self._file_record, channel)
+        self._file_record(channel)
         state = _ChannelState(id=channel.id)
         self._states.append(state)
         return state
@@ -207,14 +219,14 @@ class ChunkedWriter:
                 used.append((s.id, array("Q", s.index).tobytes()))
                 s.count += len(s.index) // 2
                 del s.index[:]  # in place: the caller holds a reference to this array
-        self._do(self._file_chunk, raw, used, time_range)
+        self._file_chunk(raw, used, time_range)
 
     def finish(self) -> None:
         """Last chunk, DataEnd, summary section, Footer and closing magic; waits for the worker."""
         try:
             self.flush_chunk()
             counts = {s.id: s.count for s in self._states}
-            self._do(self._file_finish, counts)
+            self._file_finish(counts)
         finally:
             if self._worker is not None:
                 self._worker.close()
@@ -230,7 +242,7 @@ class ChunkedWriter:
 
     # -- file side ---------------------------------------------------------------------------------------
     def _write(self, data: bytes | bytearray) -> None:
-        self._f.write(data)
+        self._pending.append(bytes(data))
         self._crc = zlib.crc32(data, self._crc)
         self._pos += len(data)
 
@@ -252,7 +264,7 @@ class ChunkedWriter:
     def _file_metadata(self, record: Metadata) -> None:
         start = self._write_record(record)
         self._metadata_indexes.append(MetadataIndex(offset=start, length=self._pos - start, name=record.name))
-        self._f.flush()
+        self._emit()
 
     def _file_chunk(self, raw: bytearray, used: list[tuple[int, bytes]], time_range: tuple[int, int] | None = None) -> None:
         packed = self._zstd.compress(raw)
@@ -277,7 +289,7 @@ class ChunkedWriter:
             out += struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(pairs), cid, len(pairs))
             out += pairs
         self._write(out)
-        self._f.flush()
+        self._emit()
         self._chunk_indexes.append(
             ChunkIndex(
                 message_start_time=t_lo,
@@ -339,7 +351,7 @@ class ChunkedWriter:
             Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc)
         )
         self._write(MAGIC)
-        self._f.flush()
+        self._emit()
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -13,8 +13,8 @@ Crash safety: the writer closes a zstd chunk, writes it with its message indexes
 OS whenever the recorded time has advanced ``flush_period_s`` (default 0.05 s) past the chunk's first
 message, so a writer killed at any instant (SIGKILL, power to the process, not to the machine) loses
 at most ``flush_period_s`` of recorded time plus one sample; 1.5 ``flush_period_s`` with the default
-``background=True``, where a worker thread compresses and writes the chunks (same bytes) and the writer
-waits for it when the recorded time outruns it. The reader keeps every complete chunk of
+``background=True``, where a worker thread writes the chunks (compressed on the caller's thread; same
+bytes) and the writer waits for it when the recorded time outruns it. The reader keeps every complete chunk of
 an unfinished file and says in ``Recording.warnings`` how much it recovered.
 
 Determinism: the writer adds nothing time- or host-dependent (no wall clock; the MCAP header names
@@ -42,7 +42,7 @@ from hrc_cli.motion.trajectory import Trajectory
 LIBRARY = f"hrc-cli/{__version__}"
 METADATA_NAME = "hrc"
 DEFAULT_FRAME = "base"
-BACKGROUND = True  # compress and write chunks on a worker thread (same bytes; keeps the flush off the loop)
+BACKGROUND = True  # write chunks on a worker thread (same bytes; keeps a stalling disk off the loop)
 _MAX_CHUNK_BYTES = 4 << 20  # also close a chunk this big, whatever the recorded time
 _NS = 1_000_000_000
 _ENCAP = cdr.ENCAP_LE
