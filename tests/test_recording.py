@@ -14,7 +14,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from hrc_cli.errors import InputError
 from hrc_cli.io import cdr
-from hrc_cli.io.recording import BACKGROUND, RecordingWriter, read_recording
+from hrc_cli.io.recording import RecordingWriter, background_for, read_recording
 
 DT = 0.002
 SCALAR_NAMES = ("phase", "speed_factor", "stiffness")
@@ -149,10 +149,15 @@ def test_same_calls_give_identical_bytes(tmp_path):
     _write(b, 400, metadata={"profile": "default", "seed": "3"})
     assert a.read_bytes() == b.read_bytes()
     c = tmp_path / "c.mcap"
-    _write(c, 400, metadata={"profile": "default", "seed": "3"}, background=not BACKGROUND)
+    _write(c, 400, metadata={"profile": "default", "seed": "3"}, background=True)
     assert a.read_bytes() == c.read_bytes()  # the worker thread changes when, never what
     _write(b, 400, metadata={"profile": "default", "seed": "4"})
     assert a.read_bytes() != b.read_bytes()
+
+
+def test_loops_at_wall_clock_pace_write_in_the_background():
+    assert background_for("ur", False) and background_for("sim", True)  # a stalling disk must not stall the arm
+    assert not background_for("sim", False)  # the simulation as fast as it goes writes on its own thread
 
 
 def test_no_metadata_means_empty_dict(tmp_path):

@@ -26,7 +26,7 @@ from hrc_cli.drivers import open_arm
 from hrc_cli.drivers.base import Arm
 from hrc_cli.errors import InputError
 from hrc_cli.io.profiles import Profile
-from hrc_cli.io.recording import RecordingWriter
+from hrc_cli.io.recording import RecordingWriter, background_for
 from hrc_cli.motion import quaternion as qt
 
 #: s of simulated time after which `hrc teach --driver sim` stops when the operator's plan never ends
@@ -58,12 +58,12 @@ def _metadata(profile: Profile, driver: str, command: str, seed: int, extra: dic
 
 
 @contextlib.contextmanager
-def _recorder(path: Path | None, metadata: dict[str, str]) -> Iterator[RecordingWriter | None]:
+def _recorder(path: Path | None, metadata: dict[str, str], driver: str, realtime: bool) -> Iterator[RecordingWriter | None]:
     if path is None:
         yield None
         return
     path.parent.mkdir(parents=True, exist_ok=True)
-    with RecordingWriter(path, metadata=metadata) as rec:
+    with RecordingWriter(path, metadata=metadata, background=background_for(driver, realtime)) as rec:
         yield rec
 
 
@@ -103,7 +103,7 @@ def teach_run(
     meta = _metadata(profile, driver, "teach", seed, {"mode": "teach", "scenario": scenario or ""})
     # the file is opened before the arm starts, so --realtime pacing starts with the loop; the arm is
     # fresh: its operator is at repetition 0 already (no begin_episode needed)
-    with _recorder(out, meta) as rec, arm:
+    with _recorder(out, meta, driver, realtime) as rec, arm:
         gt0 = arm.ground_truth()
         hint = "stop with Ctrl+C (the recording is kept)" if gt0 is None and duration is None else ""
         loop = ControlLoop(arm, limits, mode="teach", recorder=rec, record_timing=record_timing)
@@ -184,7 +184,7 @@ def replay_run(
         profile, driver, "replay", seed,
         {"mode": "replay", "skill": str(skill_path), "start": start_pos.tolist(), "goal": goal_pos.tolist(), "tau": tau_run},
     )
-    with _recorder(out, meta) as rec, arm:  # file first: --realtime pacing starts with the loop
+    with _recorder(out, meta, driver, realtime) as rec, arm:  # file first: --realtime pacing starts with the loop
         loop = ControlLoop(arm, limits, mode="servo", record_timing=record_timing)
         st = arm.state()
         far = float(np.linalg.norm(st.pos - start_pos)) > 5e-4 or float(qt.angle_between(st.quat, start_quat)) > 2e-3

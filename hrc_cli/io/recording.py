@@ -12,9 +12,10 @@ Float64 values round-trip exactly.
 Crash safety: the writer closes a zstd chunk, writes it with its message indexes and flushes it to the
 OS whenever the recorded time has advanced ``flush_period_s`` (default 0.05 s) past the chunk's first
 message, so a writer killed at any instant (SIGKILL, power to the process, not to the machine) loses
-at most ``flush_period_s`` of recorded time plus one sample; 1.5 ``flush_period_s`` with the default
+at most ``flush_period_s`` of recorded time plus one sample; 1.5 ``flush_period_s`` with
 ``background=True``, where a worker thread writes the chunks (compressed on the caller's thread; same
-bytes) and the writer waits for it when the recorded time outruns it. The reader keeps every complete chunk of
+bytes) and the writer waits for it when the recorded time outruns it (:func:`background_for` says
+when a loop's recording should write in the background). The reader keeps every complete chunk of
 an unfinished file and says in ``Recording.warnings`` how much it recovered.
 
 Determinism: the writer adds nothing time- or host-dependent (no wall clock; the MCAP header names
@@ -42,13 +43,22 @@ from hrc_cli.motion.trajectory import Trajectory
 LIBRARY = f"hrc-cli/{__version__}"
 METADATA_NAME = "hrc"
 DEFAULT_FRAME = "base"
-BACKGROUND = True  # write chunks on a worker thread (same bytes; keeps a stalling disk off the loop)
 _MAX_CHUNK_BYTES = 4 << 20  # also close a chunk this big, whatever the recorded time
 _NS = 1_000_000_000
 _ENCAP = cdr.ENCAP_LE
 _ND = np.ndarray
 _TIMES = struct.Struct("<QQ")  # log time, publish time (ns)
 _STAMP = struct.Struct("<4siI")  # CDR encapsulation, header stamp sec, nanosec
+
+
+def background_for(driver: str, realtime: bool) -> bool:
+    """Whether the recording of a control loop writes its chunks on a worker thread: yes when the loop
+    runs at wall-clock pace (a real device, or the simulation with ``--realtime``), so a disk that stalls
+    does not stall the robot; no for the simulation running as fast as it goes, where the worker's GIL
+    hand-overs (MuJoCo releases the GIL in every call, and a preempted worker holding it stalls the
+    loop) cost more than the writes (bench_sim_loop.py on a 2-core host: replay 19x with the worker,
+    24x without; teach 26x and 28x)."""
+    return driver != "sim" or realtime
 
 
 class _Topic:
@@ -89,7 +99,7 @@ class RecordingWriter:
         flush_period_s: float = 0.05,
         frame_id: str = DEFAULT_FRAME,
         topic_frames: Mapping[str, str] | None = None,
-        background: bool = BACKGROUND,
+        background: bool = False,
     ) -> None:
         if not flush_period_s > 0:
             raise ValueError("flush_period_s must be > 0")

@@ -77,7 +77,7 @@ def write_video_episode(path: Path, ep: Episode, look_seed: int, params: Any, sl
             "render": f"{params.width}x{params.height}", "camera": "sim-d435", "look_seed": str(look_seed)}
     meta.update({k: str(v) for k, v in (metadata or {}).items()})
     quat = [0.0, 0.0, 0.0, 1.0]
-    with RecordingWriter(path, metadata=meta, background=False) as rec:
+    with RecordingWriter(path, metadata=meta) as rec:
         for i in range(len(ep)):
             t = float(ep.t[i])
             rgb, depth = r.frame(ep.pos[i])
