@@ -2,7 +2,7 @@
 
 7D (position + quaternion) demonstration: 3 s minimum-jerk motion with a 5 cm lateral bump and a
 rotation, 50 weights per dimension (ANCHORS.md). Prints: fit time for N = 1 000 / 10 000 samples,
-one online step (median / p99), a full rollout (times: best of several runs) of 10 000 steps (our vectorised rollout and our
+one online step (mean and max on the scalar path and with look-ahead batches; median / p99), a full rollout (times: best of several runs) of 10 000 steps (our vectorised rollout and our
 stepper in a Python loop), and the drift after the nominal end. Numbers, never assertions.
 
 Run: python bench/bench_dmp.py   (or make bench)
@@ -95,14 +95,19 @@ def main() -> None:
     d = demo(1000)
     ours = CartesianDMP.fit(d, params)
     dt = 0.002
-    st = ours.stepper()
-    times = []
-    for _ in range(int(T / dt)):
-        t0 = time.perf_counter()
-        st.step(dt)
-        times.append(time.perf_counter() - t0)
-    o_med, o_p99 = statistics.median(times), float(np.percentile(times, 99))
-    row("one online step 7D at 500 Hz, median", o_med, None, "us", 1e6)
+    for look_ahead in (False, True):  # the scalar path, then batches computed ahead at a constant step
+        st = ours.stepper()
+        st.look_ahead = look_ahead
+        times = []
+        for _ in range(int(T / dt)):
+            t0 = time.perf_counter()
+            st.step(dt)
+            times.append(time.perf_counter() - t0)
+        how = "look-ahead batches" if look_ahead else "scalar path"
+        row(f"one online step 7D at 500 Hz ({how}), mean", statistics.fmean(times), None, "us", 1e6)
+        row(f"one online step 7D at 500 Hz ({how}), max", max(times), None, "us", 1e6)
+    o_mean, o_p99 = statistics.fmean(times), float(np.percentile(times, 99))  # vs mp: the default (batches)
+    row("one online step 7D at 500 Hz, median", statistics.median(times), None, "us", 1e6)
     row("one online step 7D at 500 Hz, p99", o_p99, None, "us", 1e6)
     if MpCartesianDMP:
         for label, int_dt in (("its default int_dt = 1 ms", None), ("int_dt = dt, fastest", dt)):
@@ -116,7 +121,7 @@ def main() -> None:
                 t0 = time.perf_counter()
                 y, yd = m.step(y, yd)
                 mt.append(time.perf_counter() - t0)
-            row(f"  vs mp step ({label}), median", o_med, statistics.median(mt), "us", 1e6)
+            row(f"  vs mp step ({label}), mean", o_mean, statistics.fmean(mt), "us", 1e6)
             row(f"  vs mp step ({label}), p99", o_p99, float(np.percentile(mt, 99)), "us", 1e6)
 
     n_steps = 10000
