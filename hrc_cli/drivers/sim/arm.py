@@ -478,10 +478,11 @@ class SimArm(Arm):
         """The operator's wrench at the handle, from the kinematics at the start of the period, into
         ``xfrc_applied``; a failing or non-finite operator is a fault (zero wrench), never a crash."""
         op = self.operator
-        if op is not self._op_seen:
+        if op is not self._op_seen:  # a new person at the handle (or nobody): nothing of the last one stays
             self._op_seen = op
             self._op_fast = _fast_wrench(op)
             self._op_turns = self._op_fast is None or getattr(op, "uses_orientation", True)
+            self._xfrc_h[:] = 0.0
         if isinstance(op, NullOperator):
             return
         m, d = self.model, self.data
