@@ -376,21 +376,40 @@ class _Grid:
 
         return np.concatenate([by_s(self.pe), by_s(self.pz), by_s(self.fz), self.f[:, :3] @ Sp.T], axis=1)
 
-    def eval(self, u: np.ndarray, lin: _Linear) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(P_e, P_z, f)`` at progress values ``u`` (any >= 0), shape (len(u), 6)."""
-        u = np.asarray(u, dtype=float)
-        i, h00, h10, h01, h11, t = _hermite(u, self.n)
-        pe = h00[:, None] * self.pe[i] + h10[:, None] * self.pz[i] + h01[:, None] * self.pe[i + 1] + h11[:, None] * self.pz[i + 1]
-        pz = h00[:, None] * self.pz[i] + h10[:, None] * self.fz[i] + h01[:, None] * self.pz[i + 1] + h11[:, None] * self.fz[i + 1]
-        f = (1 - t)[:, None] * self.f[i] + t[:, None] * self.f[i + 1]
-        tail = u > 1.0
-        if np.any(tail):
-            p11, p12, p21, p22 = lin.phi_vec(u[tail] - 1.0)
-            e1, z1 = self.pe[-1], self.pz[-1]
-            pe[tail] = p11[:, None] * e1 + p12[:, None] * z1
-            pz[tail] = p21[:, None] * e1 + p22[:, None] * z1
-            f[tail] = 0.0
-        return pe, pz, f
+
+def _table_eval(table: np.ndarray, u: np.ndarray, lin: _Linear) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``S P_e``, ``S P_z`` (k, 6) and ``Sp f`` (k, 3) at progress values ``u`` (any >= 0) from a scaled
+    table (:meth:`_Grid.scaled`); after the nominal end, the free response of the end state, no forcing."""
+    n = table.shape[0] - 1
+    i, h00, h10, h01, h11, t = (w[:, None] for w in _hermite(u, n))
+    i = i[:, 0]
+    A, B = table[i], table[i + 1]
+    pe = h00 * A[:, :6] + h10 * A[:, 6:12] + h01 * B[:, :6] + h11 * B[:, 6:12]
+    pz = h00 * A[:, 6:12] + h10 * A[:, 12:18] + h01 * B[:, 6:12] + h11 * B[:, 12:18]
+    fs = (1.0 - t) * A[:, 18:] + t * B[:, 18:]
+    tail = u >= 1.0
+    if tail.any():
+        p11, p12, p21, p22 = (p[:, None] for p in lin.phi_vec(u[tail] - 1.0))
+        ee, ez = table[-1, :6], table[-1, 6:12]
+        pe[tail], pz[tail], fs[tail] = p11 * ee + p12 * ez, p21 * ee + p22 * ez, 0.0
+    return pe, pz, fs
+
+
+def _outputs(
+    e: np.ndarray, z: np.ndarray, fs: np.ndarray, g: Any, gq: Any, rate: float, lin: _Linear
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Rows of (pos, quat, lin_vel, ang_vel, lin_acc) from the transformation state (e, z) (k, 6), the
+    scaled forcing ``fs`` (k, 3), the goal and ``rate = nu / tau`` (Eqs. 1-2 and the quaternion map)."""
+    half = 0.5 * e[:, 3:]  # q = exp(e/2) * g_q, written as a linear map of exp(e/2) for the fixed g_q
+    th = np.sqrt(np.einsum("ij,ij->i", half, half))[:, None]
+    a = np.concatenate([half * np.where(th > 1e-12, np.sin(th) / np.maximum(th, 1e-300), 1.0), np.cos(th)], axis=1)
+    return (
+        np.asarray(g, dtype=float) + e[:, :3],
+        a @ _right_mul(gq).T,
+        rate * z[:, :3],
+        rate * _left_jacobian(e[:, 3:], z[:, 3:]),
+        rate * rate * (fs - lin.k * e[:, :3] - lin.c * z[:, :3]),
+    )
 
 
 class CartesianDMP:
@@ -559,17 +578,10 @@ class CartesianDMP:
         times = np.asarray(times, dtype=float)
         _, g, _, gq, e0, Sp, Sr = self._frame(start_pos, goal_pos, start_quat, goal_quat)
         u = times / tau
-        pe, pz, f = self._grid.eval(u, self._lin)
+        pe, pz, fs = _table_eval(self._grid.scaled(Sp, Sr), u, self._lin)
         p11, _, p21, _ = self._lin.phi_vec(u)
-        e = p11[:, None] * e0 + np.concatenate([pe[:, :3] @ Sp.T, pe[:, 3:] @ Sr.T], axis=1)
-        z = p21[:, None] * e0 + np.concatenate([pz[:, :3] @ Sp.T, pz[:, 3:] @ Sr.T], axis=1)
-        fp = f[:, :3] @ Sp.T
-        rate = 1.0 / tau
-        pos = g + e[:, :3]
-        q = quat.mul(quat.exp(0.5 * e[:, 3:]), gq)
-        lin_vel = rate * z[:, :3]
-        ang_vel = rate * _left_jacobian(e[:, 3:], z[:, 3:])
-        lin_acc = rate * rate * (-self._lin.k * e[:, :3] - self._lin.c * z[:, :3] + fp)
+        e, z = p11[:, None] * e0 + pe, p21[:, None] * e0 + pz
+        pos, q, lin_vel, ang_vel, lin_acc = _outputs(e, z, fs, g, gq, 1.0 / tau, self._lin)
         phase = np.exp(-self.params.alpha_x * u)
         meta = {"source": "rollout", "lin_vel": lin_vel, "ang_vel": ang_vel, "lin_acc": lin_acc, "phase": phase}
         return Trajectory(times, pos, q, meta)
@@ -888,7 +900,8 @@ class DmpStepper:
 
     def _fill_ahead(self, h: float, nu: float) -> None:
         """The next ``_ahead_n`` steps of size ``h`` (progress) at speed ``nu``, vectorised: ``H`` evolves
-        as ``exp(A k h) H`` and the output is ``X = H + S P(u)`` with the rollout's formulas."""
+        as ``exp(A k h) H`` and the output is ``X = H + S P(u)`` (the rollout's :func:`_table_eval` and
+        :func:`_outputs`)."""
         n = self._ahead_n
         s = h * np.arange(1, n + 1)
         u = self._u + s
@@ -896,39 +909,13 @@ class DmpStepper:
         H = np.array(self._H)
         he = p11[:, None] * H[:6] + p12[:, None] * H[6:]
         hz = p21[:, None] * H[:6] + p22[:, None] * H[6:]
-        pe, pz, fs = self._p_vec(u)
-        e, z = he + pe, hz + pz
-        rate = nu / self._tau
-        k, c = self._lin.k, self._lin.c
-        pos = np.asarray(self._g) + e[:, :3]
-        half = 0.5 * e[:, 3:]  # q = exp(e/2) * g_q: a linear map of exp(e/2) for the fixed goal g_q
-        th = np.sqrt(np.einsum("ij,ij->i", half, half))[:, None]
-        a = np.concatenate([half * np.where(th > 1e-12, np.sin(th) / np.maximum(th, 1e-300), 1.0), np.cos(th)], axis=1)
-        q = a @ _right_mul(self._gq).T
-        lin_vel = rate * z[:, :3]
-        ang_vel = rate * _left_jacobian(e[:, 3:], z[:, 3:])
-        lin_acc = rate * rate * (fs - k * e[:, :3] - c * z[:, :3])
-        rows = (list(map(tuple, a.tolist())) for a in (pos, q, lin_vel, ang_vel, lin_acc))
+        pe, pz, fs = _table_eval(self._table, u, self._lin)
+        out = _outputs(he + pe, hz + pz, fs, self._g, self._gq, nu / self._tau, self._lin)
+        rows = (list(map(tuple, a.tolist())) for a in out)
         self._ahead = list(map(DmpStep, *rows, np.exp(-self._alpha_x * u).tolist(), (u >= 1.0).tolist()))
         self._ahead_u = u.tolist()
         self._ahead_H = (he, hz)
         self._ahead_h, self._ahead_i, self._ahead_nu = h, 0, nu
-
-    def _p_vec(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`_p` at many progress values: ``S P_e``, ``S P_z`` (k, 6) and ``Sp f`` (k, 3)."""
-        n, T = self._n, self._table
-        i, h00, h10, h01, h11, t = (w[:, None] for w in _hermite(u, n))
-        i = i[:, 0]
-        A, B = T[i], T[i + 1]
-        pe = h00 * A[:, :6] + h10 * A[:, 6:12] + h01 * B[:, :6] + h11 * B[:, 6:12]
-        pz = h00 * A[:, 6:12] + h10 * A[:, 12:18] + h01 * B[:, 6:12] + h11 * B[:, 12:18]
-        fs = (1.0 - t) * A[:, 18:] + t * B[:, 18:]
-        tail = u >= 1.0
-        if tail.any():  # after the nominal end: the free response of the end state, no forcing
-            p11, p12, p21, p22 = (p[:, None] for p in self._lin.phi_vec(u[tail] - 1.0))
-            ee, ez = np.asarray(self._end_e), np.asarray(self._end_z)
-            pe[tail], pz[tail], fs[tail] = p11 * ee + p12 * ez, p21 * ee + p22 * ez, 0.0
-        return pe, pz, fs
 
     def _sync(self) -> None:
         """Leave the look-ahead batch: the state (u, H) of the last step handed out, and no batch."""
