@@ -312,16 +312,17 @@ def main() -> None:
     )
     for bg, step in steps.items():
         mode = (
-            "chunk written on the worker thread (default)"
+            "written on the worker (real devices, --realtime)"
             if bg
-            else "chunk written in the loop (background=False)"
+            else "written in the loop (the sim, default)"
         )
         print(
             f"  {mode:46s} mean {step.mean():6.1f}  p50 {np.percentile(step, 50):5.1f}  "
             f"p99 {np.percentile(step, 99):6.1f}  p99.9 {np.percentile(step, 99.9):7.1f}  max {step.max():8.0f}"
         )
     print(
-        "  (in the loop, every 50th step at 1 kHz also zstd-compresses and writes a 0.05 s chunk: that is its p99)"
+        "  (every 50th step at 1 kHz zstd-compresses a 0.05 s chunk in both modes, and writes it in the loop without"
+        " the worker: that is the p99)"
     )
 
 
