@@ -116,12 +116,17 @@ def bench_mcap_cdr(d: dict[str, np.ndarray], path: Path, flush_every: int | None
                 w.flush()
         w.finish()
     wt = time.perf_counter() - t0
-    # our bulk reader reads this file too (the same CDR): count that as a cross-check only
+    # mcap_ros2's reader reads this file too (the same CDR)
+    return {"write": wt, "read": _timed_ros2_read(path, 3 * t.size)}
+
+
+def _timed_ros2_read(path: Path, messages: int) -> float:
+    """Seconds :func:`_read_ros2` takes on ``path``, checking it read ``messages`` messages."""
     t0 = time.perf_counter()
     n = _read_ros2(path)
     rt = time.perf_counter() - t0
-    assert n == 3 * t.size
-    return {"write": wt, "read": rt}
+    assert n == messages
+    return rt
 
 
 def _read_ros2(path: Path) -> int:
@@ -175,11 +180,7 @@ def bench_mcap_ros2(d: dict[str, np.ndarray], path: Path) -> dict[str, float]:
             w.write_message("/tcp/wrench", sch["/tcp/wrench"], msg, log_time=ns, publish_time=ns)
         w.finish()
     wt = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    n = _read_ros2(path)
-    rt = time.perf_counter() - t0
-    assert n == 3 * t.size
-    return {"write": wt, "read": rt}
+    return {"write": wt, "read": _timed_ros2_read(path, 3 * t.size)}
 
 
 JSON_SCHEMA = json.dumps(

@@ -5,7 +5,7 @@ Rows, all in this run on the same curtain-wall model (UR5e-like arm, 5 kg plate,
 
   mj_step alone                 a bare Python loop of ``mujoco.mj_step`` (the ceiling; ANCHORS.md: 90x)
   teach: full loop + recording  ControlLoop in teach mode: SimArm with the simulated operator every
-                                substep, watchdog, 7 topics per period to MCAP (what `hrc teach` runs)
+                                period, watchdog, 7 topics per period to MCAP (what `hrc teach` runs)
   replay: full loop + recording ControlLoop in servo mode: our DMP stepper, limiter, servo, 5 topics
   replay, movement_primitives   the same loop with movement_primitives' CartesianDMP.step (Cython RK4)
                                 as the reference source, fitted to the same demonstration

@@ -12,9 +12,10 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
+from hrc_cli.drivers import paced
 from hrc_cli.errors import InputError
 from hrc_cli.io import cdr
-from hrc_cli.io.recording import RecordingWriter, background_for, read_recording
+from hrc_cli.io.recording import RecordingWriter, read_recording
 
 DT = 0.002
 SCALAR_NAMES = ("phase", "speed_factor", "stiffness")
@@ -156,8 +157,8 @@ def test_same_calls_give_identical_bytes(tmp_path):
 
 
 def test_loops_at_wall_clock_pace_write_in_the_background():
-    assert background_for("ur", False) and background_for("sim", True)  # a stalling disk must not stall the arm
-    assert not background_for("sim", False)  # the simulation as fast as it goes writes on its own thread
+    assert paced("ur", False) and paced("sim", True)  # their recordings write on the worker: a stalling disk ...
+    assert not paced("sim", False)  # ... must not stall the arm; the sim as fast as it goes writes in the loop
 
 
 def test_no_metadata_means_empty_dict(tmp_path):

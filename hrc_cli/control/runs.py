@@ -22,11 +22,11 @@ import numpy as np
 from hrc_cli import __version__
 from hrc_cli.control.loop import ControlLoop, LoopResult, StepperReference, TrajectoryReference, min_jerk_move
 from hrc_cli.control.safety import SafetyLimits
-from hrc_cli.drivers import open_arm
+from hrc_cli.drivers import open_arm, paced
 from hrc_cli.drivers.base import Arm
 from hrc_cli.errors import InputError
 from hrc_cli.io.profiles import Profile
-from hrc_cli.io.recording import RecordingWriter, background_for
+from hrc_cli.io.recording import RecordingWriter
 from hrc_cli.motion import quaternion as qt
 
 #: s of simulated time after which `hrc teach --driver sim` stops when the operator's plan never ends
@@ -63,7 +63,7 @@ def _recorder(path: Path | None, metadata: dict[str, str], driver: str, realtime
         yield None
         return
     path.parent.mkdir(parents=True, exist_ok=True)
-    with RecordingWriter(path, metadata=metadata, background=background_for(driver, realtime)) as rec:
+    with RecordingWriter(path, metadata=metadata, background=paced(driver, realtime)) as rec:
         yield rec
 
 

@@ -10,7 +10,17 @@ from hrc_cli.io.profiles import Profile
 
 DRIVERS = ("sim", "ur")
 
-__all__ = ["DRIVERS", "Arm", "ArmState", "SensorHealth", "WrenchSample", "WrenchSensor", "open_arm"]
+__all__ = ["DRIVERS", "Arm", "ArmState", "SensorHealth", "WrenchSample", "WrenchSensor", "open_arm", "paced"]
+
+
+def paced(driver: str, realtime: bool) -> bool:
+    """Whether a loop on this driver runs at wall-clock pace: every real device, the sim with ``--realtime``.
+
+    Its recording then writes on a worker thread, so a disk that stalls does not stall the robot. The
+    simulation running as fast as it goes writes in the loop instead: MuJoCo releases the GIL in every
+    call, so each Python step of a worker lands in a loop period, and a worker preempted while it holds
+    the GIL stalls the loop (bench_sim_loop.py on a 2-core host: replay 19x with the worker, 24x without)."""
+    return driver != "sim" or realtime
 
 
 def open_arm(driver: str, profile: Profile, **options: Any) -> Arm:

@@ -14,9 +14,10 @@ OS whenever the recorded time has advanced ``flush_period_s`` (default 0.05 s) p
 message, so a writer killed at any instant (SIGKILL, power to the process, not to the machine) loses
 at most ``flush_period_s`` of recorded time plus one sample; 1.5 ``flush_period_s`` with
 ``background=True``, where a worker thread writes the chunks (compressed on the caller's thread; same
-bytes) and the writer waits for it when the recorded time outruns it (:func:`background_for` says
-when a loop's recording should write in the background). The reader keeps every complete chunk of
-an unfinished file and says in ``Recording.warnings`` how much it recovered.
+bytes) and the writer waits for it when the recorded time outruns it (the commands write in the
+background when the loop is paced at wall-clock time: :func:`hrc_cli.drivers.paced`). The reader
+keeps every complete chunk of an unfinished file and says in ``Recording.warnings`` how much it
+recovered.
 
 Determinism: the writer adds nothing time- or host-dependent (no wall clock; the MCAP header names
 ``hrc-cli/<version>``); the same calls give the same bytes. Recording-level facts (profile, driver,
@@ -49,16 +50,6 @@ _ENCAP = cdr.ENCAP_LE
 _ND = np.ndarray
 _TIMES = struct.Struct("<QQ")  # log time, publish time (ns)
 _STAMP = struct.Struct("<4siI")  # CDR encapsulation, header stamp sec, nanosec
-
-
-def background_for(driver: str, realtime: bool) -> bool:
-    """Whether the recording of a control loop writes its chunks on a worker thread: yes when the loop
-    runs at wall-clock pace (a real device, or the simulation with ``--realtime``), so a disk that stalls
-    does not stall the robot; no for the simulation running as fast as it goes, where the worker's GIL
-    hand-overs (MuJoCo releases the GIL in every call, and a preempted worker holding it stalls the
-    loop) cost more than the writes (bench_sim_loop.py on a 2-core host: replay 19x with the worker,
-    24x without; teach 26x and 28x)."""
-    return driver != "sim" or realtime
 
 
 class _Topic:

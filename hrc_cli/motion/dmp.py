@@ -296,12 +296,6 @@ def _left_jacobian(e: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v + a * ev + b * _cross(e, ev)
 
 
-def _right_mul(b: Any) -> np.ndarray:
-    """The 4x4 matrix ``M`` with ``a * b = M a`` (Hamilton product, (x, y, z, w) order)."""
-    bx, by, bz, bw = (float(v) for v in b)
-    return np.array([[bw, bz, -by, bx], [-bz, bw, bx, by], [by, -bx, bw, bz], [-bx, -by, -bz, bw]])
-
-
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (..., 3) arrays (np.cross costs ~15 µs a call in fixed overhead)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
@@ -400,12 +394,9 @@ def _outputs(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Rows of (pos, quat, lin_vel, ang_vel, lin_acc) from the transformation state (e, z) (k, 6), the
     scaled forcing ``fs`` (k, 3), the goal and ``rate = nu / tau`` (Eqs. 1-2 and the quaternion map)."""
-    half = 0.5 * e[:, 3:]  # q = exp(e/2) * g_q, written as a linear map of exp(e/2) for the fixed g_q
-    th = np.sqrt(np.einsum("ij,ij->i", half, half))[:, None]
-    a = np.concatenate([half * np.where(th > 1e-12, np.sin(th) / np.maximum(th, 1e-300), 1.0), np.cos(th)], axis=1)
     return (
         np.asarray(g, dtype=float) + e[:, :3],
-        a @ _right_mul(gq).T,
+        quat.mul(quat.exp(0.5 * e[:, 3:]), np.asarray(gq, dtype=float)),
         rate * z[:, :3],
         rate * _left_jacobian(e[:, 3:], z[:, 3:]),
         rate * rate * (fs - lin.k * e[:, :3] - lin.c * z[:, :3]),

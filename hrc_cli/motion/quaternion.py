@@ -28,8 +28,8 @@ def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b``."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    ax, ay, az, aw = np.moveaxis(a, -1, 0)
-    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]  # (indexing: np.moveaxis costs ~3 µs a call)
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return np.stack(
         [
             aw * bx + ax * bw + ay * bz - az * by,
@@ -55,7 +55,7 @@ def log(q: np.ndarray) -> np.ndarray:
 def exp(r: np.ndarray) -> np.ndarray:
     """Exponential map of a 3-vector to a unit quaternion (inverse of :func:`log`)."""
     r = np.asarray(r, dtype=float)
-    n = np.linalg.norm(r, axis=-1)
+    n = np.sqrt(np.einsum("...i,...i->...", r, r))
     s = np.where(n > 1e-12, np.sin(n) / np.maximum(n, 1e-300), 1.0)
     return np.concatenate([r * s[..., None], np.cos(n)[..., None]], axis=-1)
 

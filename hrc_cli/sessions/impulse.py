@@ -213,8 +213,8 @@ def run(args: SessionArgs) -> dict[str, Any]:
     """Run ``args.runs`` runs; write per-run MCAP and figures and ``summary.json``."""
     from hrc_cli.control.loop import ControlLoop
     from hrc_cli.control.safety import SafetyLimits
-    from hrc_cli.drivers import open_arm
-    from hrc_cli.io.recording import RecordingWriter, background_for
+    from hrc_cli.drivers import open_arm, paced
+    from hrc_cli.io.recording import RecordingWriter
     from hrc_cli.report.impulse import run_figures
 
     profile, ui = args.profile, args.ui
@@ -260,7 +260,7 @@ def run(args: SessionArgs) -> dict[str, Any]:
                 path = out / f"run-{i:02d}.mcap"
                 meta = {"mode": "impulse", "profile": str(profile.path), "driver": args.driver, "seed": str(args.seed),
                         "run": str(i), "scenario": scenario, "skill": skill_source}
-                with RecordingWriter(path, metadata=meta, background=background_for(args.driver, args.realtime)) as rec:
+                with RecordingWriter(path, metadata=meta, background=paced(args.driver, args.realtime)) as rec:
                     loop = ControlLoop(arm, limits, mode="servo", recorder=rec, speed_scaling=drv.observe,
                                        after_step=[drv.after_step])
                     res = loop.run(drv, settle=0.5, duration=max_time)

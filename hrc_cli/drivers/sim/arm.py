@@ -574,6 +574,7 @@ class SimArm(Arm):
         d.xfrc_applied[:] = 0.0
         d.qfrc_applied[:] = 0.0
         mujoco.mj_forward(m, d)
+        self._tcp_q_step = -1  # new kinematics within the same step
         self._hold_here()
         if teaching:
             self._mode = _TEACH
@@ -633,10 +634,8 @@ class SimArm(Arm):
             self.data.qfrc_applied[:] = 0.0
 
     def _tcp_pose_wxyz(self) -> tuple[np.ndarray, np.ndarray]:
-        d = self._need()
-        q = np.empty(4)
-        mujoco.mju_mat2Quat(q, d.site_xmat[self.tcp_site])
-        return d.site_xpos[self.tcp_site].copy(), q
+        self._need()
+        return self._tpos.copy(), np.array(self._tcp_quat())
 
     def _hold_here(self) -> None:
         self._pinv_age = 0
