@@ -37,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from dtaidistance import dtw_ndim
 
-from hrc_cli.drivers.sim.scenario_rod import RodScenario, nominal_path
+from hrc_cli.drivers.sim.scenario_rod import nominal_path
 from hrc_cli.io.profiles import load_profile
 from hrc_cli.learn.align import OnlineProjector, dtw_align, path_tangents, phase_align, project, sample_at
 from hrc_cli.learn.learner import align_cycle
@@ -52,16 +52,26 @@ TAU = 6.0
 ALPHA = math.log(100.0)
 
 
+def middle_window(u: np.ndarray, ends: float = 0.15, ramp: float = 0.15) -> np.ndarray:
+    """The bump's shape along the path: 0 over the first and last ``ends`` of it, 1 in the middle,
+    quintic ramps of ``ramp`` in between (the operator reshapes the middle, not the grooves)."""
+
+    def step(x: np.ndarray) -> np.ndarray:
+        x = np.clip(x, 0.0, 1.0)
+        return x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+
+    return step((u - ends) / ramp) * step((1.0 - ends - u) / ramp)
+
+
 def scenario(seed: int = SEED) -> dict[str, np.ndarray]:
     """Reference grid, intended path and one measured repetition (kinematic model, see module doc)."""
     rng = np.random.default_rng(seed)
     profile = load_profile("rod-groove")
-    sc = RodScenario.from_profile(profile)
     path = nominal_path(profile, site="handle")
     s_path = arc_length(path)
     length = s_path[-1]
     u_path = s_path / length
-    bump = sc.window(u_path)[:, None] * np.array([BUMP, 0.0, 0.6 * BUMP])
+    bump = middle_window(u_path)[:, None] * np.array([BUMP, 0.0, 0.6 * BUMP])
     intended = path + bump
 
     def at(arr: np.ndarray, sigma: np.ndarray) -> np.ndarray:

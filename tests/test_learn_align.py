@@ -76,6 +76,32 @@ def test_projection_is_monotone_and_online_equals_batch(seed, noise):
     assert np.allclose(online.finish(), kappa)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(min_value=0, max_value=10_000), st.sampled_from([None, 0.002, 0.05]))
+def test_the_skip_over_slow_samples_gives_the_sample_by_sample_indices(seed, max_gap):
+    """A learning cycle has many samples per reference point, most where the arm is slow or at rest;
+    the 3-D recursion jumps over them by bisection. The same cycle with a zero fourth coordinate goes
+    through the sample-by-sample recursion: the indices must be the same, guard or no guard."""
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(5, 80))
+    ref = _curve(np.linspace(0.0, 1.0, m)) + rng.normal(0.0, 2e-4, (m, 3))
+    n = int(rng.integers(200, 3000))
+    u = np.cumsum(rng.uniform(0.0, 1.0, n) * (rng.random(n) > 0.3))  # stops, slow and fast stretches
+    u = 1.1 * u / u[-1] - 0.05
+    meas = _curve(u) + rng.normal(0.0, float(rng.choice([0.0, 1e-4, 2e-3])), (n, 3))
+    tan = path_tangents(ref)
+    kappa = project(ref, meas, tan, max_gap=max_gap)
+    pad = np.zeros((1, 1))
+    dense = project(np.hstack([ref, pad.repeat(m, 0)]), np.hstack([meas, pad.repeat(n, 0)]),
+                    np.hstack([tan, pad.repeat(m, 0)]), max_gap=max_gap)
+    assert np.allclose(kappa, dense, rtol=0.0, atol=1e-9)
+    if max_gap is None:
+        online = OnlineProjector(ref, tan)
+        for x in meas:
+            online.update(x)
+        assert np.allclose(online.finish(), kappa, rtol=0.0, atol=1e-9)
+
+
 def test_online_projector_resolves_phases_during_the_cycle():
     ref = np.column_stack([np.linspace(0, 1, 11), np.zeros(11), np.zeros(11)])
     op = OnlineProjector(ref)

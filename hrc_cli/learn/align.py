@@ -29,6 +29,7 @@ Seed 001 Section III, Eq. 22. Three methods, each returning a *fractional* measu
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 
 import numpy as np
 
@@ -62,8 +63,11 @@ def chord_tangents(pos: np.ndarray, chord: float) -> np.ndarray:
     lo = np.clip(np.searchsorted(s, s - chord / 2, side="right") - 1, 0, pos.shape[0] - 1)
     hi = np.clip(np.searchsorted(s, s + chord / 2, side="left"), 0, pos.shape[0] - 1)
     d = pos[hi] - pos[lo]
-    n = np.linalg.norm(d, axis=1, keepdims=True)
-    return np.where(n > 1e-15, d / np.maximum(n, 1e-300), path_tangents(pos))
+    n = np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
+    moving = n > 1e-15
+    if moving.all():
+        return d / n
+    return np.where(moving, d / np.maximum(n, 1e-300), path_tangents(pos))
 
 
 def augment(pos: np.ndarray, rotvec: np.ndarray | None, weight: float) -> np.ndarray:
@@ -94,37 +98,58 @@ def project(
     t_ref = path_tangents(ref_pos) if ref_tan is None else np.asarray(ref_tan, dtype=float)
     offs = np.einsum("ij,ij->i", ref_pos, t_ref).tolist()
     gap2 = math.inf if max_gap is None else float(max_gap) ** 2
-    tans, refs = t_ref.tolist(), ref_pos.tolist()
     if meas_pos.shape[1] == 3:
-        return np.asarray(_crossing_3d(meas_pos.tolist(), tans, offs, refs, gap2))
-    return np.asarray(_crossing_nd(meas_pos.tolist(), tans, offs, refs, gap2))
+        step = np.diff(meas_pos, axis=0)
+        travel = np.zeros(meas_pos.shape[0])
+        np.cumsum(np.sqrt(np.einsum("ij,ij->i", step, step)), out=travel[1:])
+        t_len = np.sqrt(np.einsum("ij,ij->i", t_ref, t_ref))
+        inv_len = np.divide(1.0, t_len, out=np.zeros_like(t_len), where=t_len > 0.0).tolist()
+        xs, ys, zs = (memoryview(col) for col in np.ascontiguousarray(meas_pos.T))
+        return np.asarray(_crossing_3d(xs, ys, zs, memoryview(travel), t_ref.tolist(), offs, inv_len,
+                                       ref_pos.tolist(), gap2))
+    return np.asarray(_crossing_nd(meas_pos.tolist(), t_ref.tolist(), offs, ref_pos.tolist(), gap2))
 
 
-def _crossing_3d(pts: list[list[float]], tans: list[list[float]], offs: list[float], refs: list[list[float]],
-                 gap2: float) -> list[float]:
-    """The crossing recursion for 3-D samples on Python floats (about 0.3 us per step), with the guard:
-    a crossing farther than ``sqrt(gap2)`` from its reference point keeps the previous projected point
-    and the pointer where it was."""
+def _crossing_3d(xs: memoryview, ys: memoryview, zs: memoryview, travel: memoryview, tans: list[list[float]],
+                 offs: list[float], inv_len: list[float], refs: list[list[float]], gap2: float) -> list[float]:
+    """The crossing recursion for 3-D samples (coordinates ``xs``, ``ys``, ``zs``), with the guard: a
+    crossing farther than ``sqrt(gap2)`` from its reference point keeps the previous projected point
+    and the pointer where it was.
+
+    An exact skip: ``travel`` is the measured path length up to each sample, and ``|g_j(m) - g_j(k)| <=
+    |t_j| (travel_m - travel_k)``, so every sample less than ``-g_j(k) / |t_j|`` of travel beyond the
+    pointer is still behind the plane. Where that is more than a few samples' travel, one bisection
+    jumps over them instead of testing each: the same indices as the sample-by-sample test, about 2x
+    faster on a learning cycle's samples (15 per reference point, most of them where the arm is slow)."""
     out: list[float] = []
     app = out.append
     guarded = gap2 != math.inf
+    slack = 1e-9 * (travel[-1] + 1.0)  # m: the cumulative sum's rounding, so that the skip stays exact
+    reach = 4.0 * travel[-1] / max(len(travel) - 1, 1)  # m: skip when the plane is 4 mean steps ahead or more
     k = 0
     prev = 0.0
-    px, py, pz = pts[0]
+    px, py, pz = xs[0], ys[0], zs[0]
     qx = qy = qz = 0.0
-    last = len(pts) - 1
-    for (a, b, c), o, (rx, ry, rz) in zip(tans, offs, refs, strict=True):
+    last = len(travel) - 1
+    for (a, b, c), o, il, (rx, ry, rz) in zip(tans, offs, inv_len, refs, strict=True):
         k0, ax, ay, az = k, px, py, pz
         gk = px * a + py * b + pz * c - o
+        if gk * il < -reach:
+            m = bisect_left(travel, travel[k] - gk * il - slack, k + 1) - 1  # samples k+1 .. m are behind
+            if m > k:
+                k = m
+                px, py, pz = xs[k], ys[k], zs[k]
+                gk = px * a + py * b + pz * c - o
         w = 0.0
         while k < last:
-            qx, qy, qz = pts[k + 1]
+            k1 = k + 1
+            qx, qy, qz = xs[k1], ys[k1], zs[k1]
             g1 = qx * a + qy * b + qz * c - o
             if g1 >= 0.0:  # the next sample is beyond the plane: interpolate (or hold, Fig. 2b)
                 if gk < 0.0:
                     w = gk / (gk - g1)
                 break
-            k += 1
+            k = k1
             px, py, pz = qx, qy, qz
             gk = g1
         kap = k + w
