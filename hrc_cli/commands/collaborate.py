@@ -30,8 +30,9 @@ from hrc_cli.commands.common import (
     simulated_person,
 )
 from hrc_cli.errors import InputError
+from hrc_cli.intent import RULES
 from hrc_cli.learn import ALIGNERS
-from hrc_cli.sessions import MODES, RULES
+from hrc_cli.sessions import MODES
 
 
 def collaborate(

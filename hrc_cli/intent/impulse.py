@@ -45,6 +45,7 @@ import numpy as np
 
 from hrc_cli.config import Section, Settings, setting
 from hrc_cli.errors import DeviceError, InputError
+from hrc_cli.intent import RULES
 from hrc_cli.intent.kalman import KalmanParams, WrenchKalman
 from hrc_cli.intent.pulse_level import LevelRuleParams, PulseLevelRule
 
@@ -67,7 +68,7 @@ def eq11(v_df: float, v_f: float, impulse_threshold: float, force_threshold: flo
 class ImpulseParams(Settings, table="intent"):
     """``[intent]`` thresholds of the classifier (SI units) and the ``[intent.kalman]`` noise parameters."""
 
-    rule: str = setting("level", choices=("paper", "level"),
+    rule: str = setting("level", choices=RULES.names(),
                         help="paper: Eq. 11 as written; level: the speed level from push / pull pulses "
                              "(hrc_cli.intent.pulse_level)")
     operation_speed: float = setting(0.25, unit="m/s", min=0.0, help="initiation ends when the TCP speed passes this (paper)")

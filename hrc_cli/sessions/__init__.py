@@ -27,11 +27,6 @@ MODES.add("none", "learning", help="learning cycles: speed, path and stiffness f
 MODES.add("impulse", "impulse", help="intention from force impulses: speed up, keep, slow down (seed 000)")
 MODES.add("lstm", "slots", help="intention from hand motion: which of four slots (seed 002)")
 
-#: ``hrc collaborate --intent impulse --rule``: how the force is read (``[intent] rule``)
-RULES: Registry[str] = Registry("intention rule")
-RULES.add("paper", "paper", help="Eq. 11 of seed 000 as written: the sign of the force impulse")
-RULES.add("level", "level", help="the speed level, one step per push / pull pulse (relaxation is not the opposite)")
-
 
 @dataclass
 class SessionArgs:
