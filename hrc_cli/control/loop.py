@@ -30,7 +30,7 @@ import gc
 import math
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -290,7 +290,7 @@ class ControlLoop:
                 t0 = time.perf_counter_ns()
                 state = arm.state()
                 if self.payload is not None:
-                    state = replace(state, wrench=self.payload.compensate(state.wrench, state.quat))
+                    state = state._replace(wrench=self.payload.compensate(state.wrench, state.quat))
                 reason = arm.healthy(None) or self.watchdog.check(state, self.periods)
                 ctx = StepContext(self, self.periods, state)
                 t = float(state.t)

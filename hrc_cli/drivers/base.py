@@ -10,7 +10,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -65,9 +65,12 @@ class SafetyLimits(Settings, table="safety"):
             raise section.error("workspace_max", f"must be above workspace_min on every axis, got {list(lo)} .. {list(hi)}")
 
 
-@dataclass(frozen=True)
-class ArmState:
-    """One sample of the arm: time (s), TCP pose (m, xyzw), TCP twist (m/s, rad/s), wrench (N, N·m)."""
+class ArmState(NamedTuple):
+    """One sample of the arm: time (s), TCP pose (m, xyzw), TCP twist (m/s, rad/s), wrench (N, N·m).
+
+    Immutable; a copy with other fields is ``state._replace(wrench=...)``. A named tuple rather than
+    a frozen dataclass: a driver builds one per control period, and the dataclass's ``__init__``
+    (one ``object.__setattr__`` per field) was a measurable part of the UR period (bench_devices.py)."""
 
     t: float
     pos: np.ndarray

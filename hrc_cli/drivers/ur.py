@@ -71,6 +71,8 @@ SAFETY_MODES = {1: "NORMAL", 2: "REDUCED", 3: "PROTECTIVE_STOP", 4: "RECOVERY", 
                 10: "VALIDATE_JOINT_ID", 11: "UNDEFINED_SAFETY_MODE", 12: "AUTOMATIC_MODE_SAFEGUARD_STOP",
                 13: "SYSTEM_THREE_POSITION_ENABLING_STOP"}
 RUNTIME_PLAYING = 2
+#: builds an ArmState (a named tuple) in one C call, without the Python-level ``__new__`` (state())
+_new_state = tuple.__new__
 UR_JOINT_NAMES = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
                   "wrist_3_joint")
 
@@ -141,7 +143,7 @@ class UrArm(Arm):
         self._rtde_r: Any = None
         self._rtde_c: Any = None
         self._probe: ProbeResult | None = None
-        self._period = 1.0 / (config.rate_hz or config.profile_rate_hz)
+        self._set_period(1.0 / (config.rate_hz or config.profile_rate_hz))
         self._mode = "idle"  # idle | servo | speed | teach
         self._cycle: Any = None
         self._last_ts = -math.inf
@@ -154,7 +156,6 @@ class UrArm(Arm):
         self._keeper: threading.Thread | None = None
         self._keeper_stop = threading.Event()
         self._sched: tuple[int, int] | None = None  # the control thread's policy and priority before start
-        self._last_wrench = np.zeros(6)
         self._last_state: ArmState | None = None
         self._closed = False
         self.clamped = 0
@@ -202,13 +203,26 @@ class UrArm(Arm):
             self.close()
             raise
 
+    def _set_period(self, period: float) -> None:
+        """The control period and what the per-period path derives from it and ``[safety]``/``[ur]``
+        once (``_clamp_target``, ``servo_pose``): dt, max speed², (max acceleration·dt)², the max
+        rotation per period and tan² of its half (the comparisons are on squares, no sqrt/atan2 unless
+        a clamp acts), and the servoL lookahead and gain."""
+        lim, cfg = self.config.safety, self.config
+        max_ang = lim.max_tcp_ang_speed * period
+        half = 0.5 * max_ang
+        tan2 = math.tan(half) ** 2 if half < 0.5 * math.pi else math.inf
+        self._period = period
+        self._limits = (period, lim.max_tcp_speed, lim.max_tcp_speed ** 2, lim.max_tcp_accel * period,
+                        (lim.max_tcp_accel * period) ** 2, max_ang, tan2, cfg.lookahead_time, cfg.gain)
+
     def _start(self) -> None:
         rtde_receive, rtde_control = import_ur_rtde()
         cfg, host = self.config, self.host
         self._probe = pr = probe(host, connect_timeout=cfg.connect_timeout_s, reply_timeout=cfg.probe_timeout_s,
                                  dashboard=self.control)
         rate = cfg.rate_hz or pr.rate_hz
-        self._period = 1.0 / rate
+        self._set_period(1.0 / rate)
         if self.control:
             if pr.dashboard_error:
                 raise DeviceError(pr.dashboard_error, hint="the control interface needs the dashboard server (port 29999)")
@@ -306,19 +320,20 @@ class UrArm(Arm):
         """The newest controller sample (waits for one newer than the last returned, see the module doc).
 
         Written for few bytecodes and one array: Python floats for the rotation, one ``np.array`` of
-        all 19 values whose slices are the state's vectors (bench_devices.py: after each period's
-        wait the interpreter runs from cold caches, where every numpy call on a 3-vector costs µs)."""
+        all 19 values whose slices are the state's vectors, the named tuple built in one C call
+        (bench_devices.py: after each period's wait the interpreter runs from cold caches, where
+        every numpy call on a 3-vector, and every Python-level call, costs µs)."""
         r = self._rtde_r
         if r is None:
             raise DeviceError("UR arm not started")
         ts = r.getTimestamp()
-        if ts <= self._last_ts:
+        last = self._last_ts
+        if ts <= last:
             ts = self._wait_fresh(r)
-        pose = r.getActualTCPPose()
+        x, y, z, rx, ry, rz = r.getActualTCPPose()
         speed = r.getActualTCPSpeed()
-        if ts > self._last_ts:
+        if ts > last:
             self._last_ts, self._fresh_host = ts, time.monotonic()
-        rx, ry, rz = pose[3], pose[4], pose[5]
         n = math.sqrt(rx * rx + ry * ry + rz * rz)
         k = math.sin(0.5 * n) / n if n > 2e-12 else 0.5  # quaternion.from_rotvec, in floats
         qx, qy, qz, qw = rx * k, ry * k, rz * k, math.cos(0.5 * n)
@@ -327,16 +342,15 @@ class UrArm(Arm):
             qx, qy, qz, qw = -qx, -qy, -qz, -qw
         self._prev_q = (qx, qy, qz, qw)
         if self.ft is None:
-            a = np.array([pose[0], pose[1], pose[2], qx, qy, qz, qw, *speed, *r.getActualTCPForce()])
+            a = np.array([x, y, z, qx, qy, qz, qw, *speed, *r.getActualTCPForce()])
             wrench = a[13:19]
         else:
-            a = np.array([pose[0], pose[1], pose[2], qx, qy, qz, qw, *speed])
+            a = np.array([x, y, z, qx, qy, qz, qw, *speed])
             sample = self.ft.latest()
             w_sensor = sample.wrench if sample is not None else np.full(6, np.nan)
             rot = qt.mul(a[3:7], self._mount)
             wrench = np.concatenate([qt.rotate(rot, w_sensor[:3]), qt.rotate(rot, w_sensor[3:])])
-        self._last_wrench = wrench
-        st = self._last_state = ArmState(ts, a[0:3], a[3:7], a[7:10], a[10:13], wrench)
+        st = self._last_state = _new_state(ArmState, (ts, a[0:3], a[3:7], a[7:10], a[10:13], wrench))
         return st
 
     def _wait_fresh(self, r: Any) -> float:
@@ -447,8 +461,9 @@ class UrArm(Arm):
 
     def _clamp_target(self, pos: np.ndarray, quat: np.ndarray) -> tuple[float, ...]:
         """The ``[safety]`` clamps on one servoL target (per period: speed, acceleration, angular speed);
-        returns the new commanded x, y, z, vx, vy, vz, qx, qy, qz, qw (floats)."""
-        cfg, dt = self.config, self._period
+        returns the new commanded x, y, z, vx, vy, vz, qx, qy, qz, qw (floats). The limits are
+        compared on squares (``_set_period``): a sqrt or atan2 runs only where a clamp acts."""
+        dt, vmax, vmax2, dvmax, dvmax2, max_ang, tan2, _, _ = self._limits
         x, y, z = pos.tolist() if type(pos) is np.ndarray else (float(v) for v in pos)
         qx, qy, qz, qw = quat.tolist() if type(quat) is np.ndarray else (float(v) for v in quat)
         n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
@@ -462,15 +477,15 @@ class UrArm(Arm):
         cx, cy, cz, cvx, cvy, cvz, px, py, pz, pw = cmd
         vx, vy, vz = (x - cx) / dt, (y - cy) / dt, (z - cz) / dt
         clamped = False
-        sp = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if sp > cfg.safety.max_tcp_speed:
-            k = cfg.safety.max_tcp_speed / sp
+        sp2 = vx * vx + vy * vy + vz * vz
+        if sp2 > vmax2:  # |v| > max_tcp_speed
+            k = vmax / math.sqrt(sp2)
             vx, vy, vz = vx * k, vy * k, vz * k
             clamped = True
         dx, dy, dz = vx - cvx, vy - cvy, vz - cvz
-        acc = math.sqrt(dx * dx + dy * dy + dz * dz) / dt
-        if acc > cfg.safety.max_tcp_accel:
-            k = cfg.safety.max_tcp_accel / acc
+        dv2 = dx * dx + dy * dy + dz * dz
+        if dv2 > dvmax2:  # |dv| / dt > max_tcp_accel
+            k = dvmax / math.sqrt(dv2)
             vx, vy, vz = cvx + dx * k, cvy + dy * k, cvz + dz * k
             clamped = True
         nx, ny, nz = cx + vx * dt, cy + vy * dt, cz + vz * dt
@@ -481,21 +496,19 @@ class UrArm(Arm):
         ez = -qw * pz - qx * py + qy * px + qz * pw
         if dw < 0.0:
             dw, ex, ey, ez = -dw, -ex, -ey, -ez
-        nv = math.sqrt(ex * ex + ey * ey + ez * ez)
-        ang = 2.0 * math.atan2(nv, min(dw, 1.0))
-        max_ang = cfg.safety.max_tcp_ang_speed * dt
-        if ang > max_ang:  # rotate from p by max_ang about the same axis
+        nv2 = ex * ex + ey * ey + ez * ez
+        if nv2 > tan2 * dw * dw:  # angle 2 atan2(|e|, dw) > max_ang (dw >= 0): rotate from p by max_ang about the same axis
             h = 0.5 * max_ang
-            s_, c_ = math.sin(h) / nv, math.cos(h)
+            s_, c_ = math.sin(h) / math.sqrt(nv2), math.cos(h)
             ex, ey, ez, dw = ex * s_, ey * s_, ez * s_, c_
             qx = dw * px + ex * pw + ey * pz - ez * py
             qy = dw * py - ex * pz + ey * pw + ez * px
             qz = dw * pz + ex * py - ey * px + ez * pw
             qw = dw * pw - ex * px - ey * py - ez * pz
             clamped = True
-        self.clamped += clamped
-        out = (nx, ny, nz, vx, vy, vz, qx, qy, qz, qw)
-        self._cmd = out
+        if clamped:
+            self.clamped += 1
+        out = self._cmd = (nx, ny, nz, vx, vy, vz, qx, qy, qz, qw)
         return out
 
     def servo_pose(self, pos: np.ndarray, quat: np.ndarray) -> None:
@@ -511,9 +524,9 @@ class UrArm(Arm):
             qx, qy, qz, qw = -qx, -qy, -qz, -qw
         nv = math.sqrt(qx * qx + qy * qy + qz * qz)
         k = 2.0 * math.atan2(nv, min(qw, 1.0)) / nv if nv > 1e-12 else 2.0
-        cfg = self.config
+        lim = self._limits
         with self._lock:
-            ok = c.servoL([x, y, z, qx * k, qy * k, qz * k], 0.0, 0.0, self._period, cfg.lookahead_time, cfg.gain)
+            ok = c.servoL([x, y, z, qx * k, qy * k, qz * k], 0.0, 0.0, lim[0], lim[7], lim[8])
             self._sends += 1
         if not ok:
             raise self._refused("servoL", hint="check the pendant for a protective stop")
