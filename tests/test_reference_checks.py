@@ -96,12 +96,27 @@ def test_a_nan_reference_on_a_ur_gets_servo_stop_in_the_same_period(tmp_path) ->
     print(f"NaN reference: servoStop {1e3 * (stop[0]['t'] - servo[-1]['t']):.1f} ms after the last servoL")
 
 
+class _ServoLog:
+    """A stand-in for ur_rtde's control interface that only records what servoL would send."""
+
+    def __init__(self) -> None:
+        self.sent: list[list[float]] = []
+
+    def servoL(self, pose: list[float], *args: float) -> bool:  # ur_rtde's name
+        self.sent.append(pose)
+        return True
+
+
 def test_the_ur_drivers_last_clamp_refuses_nan() -> None:
     arm = UrArm(UrConfig.from_profile(load_profile("ur5e"), "127.0.0.1"))
     arm._last_state = ArmState(0.0, np.array([0.4, 0.0, 0.3]), DOWN, np.zeros(3), np.zeros(3), np.zeros(6))
+    arm._rtde_c = log = _ServoLog()
     for pos, quat in (([NAN, 0.0, 0.3], DOWN), ([0.4, INF, 0.3], DOWN), ([0.4, 0.0, 0.3], np.zeros(4))):
         with pytest.raises(SafetyStop, match="finite"):  # a fault of the run (exit 1), not bad input
-            arm._clamp_target(np.array(pos), np.asarray(quat))
+            arm.servo_pose(np.array(pos), np.asarray(quat))
+    assert log.sent == []
+    arm.servo_pose(np.array([0.4, 0.0, 0.3]), np.asarray(DOWN))  # the stand-in does record a good target
+    assert len(log.sent) == 1 and all(math.isfinite(v) for v in log.sent[0])
 
 
 @pytest.fixture(scope="module")

@@ -73,6 +73,8 @@ SAFETY_MODES = {1: "NORMAL", 2: "REDUCED", 3: "PROTECTIVE_STOP", 4: "RECOVERY", 
 RUNTIME_PLAYING = 2
 #: builds an ArmState (a named tuple) in one C call, without the Python-level ``__new__`` (state())
 _new_state = tuple.__new__
+# the per-period path's functions as module globals (one lookup each, bench_devices.py)
+_ND, _sqrt, _sin, _cos, _atan2, _isfinite = np.ndarray, math.sqrt, math.sin, math.cos, math.atan2, math.isfinite
 UR_JOINT_NAMES = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
                   "wrist_3_joint")
 
@@ -204,17 +206,16 @@ class UrArm(Arm):
             raise
 
     def _set_period(self, period: float) -> None:
-        """The control period and what the per-period path derives from it and ``[safety]``/``[ur]``
-        once (``_clamp_target``, ``servo_pose``): dt, max speed², (max acceleration·dt)², the max
-        rotation per period and tan² of its half (the comparisons are on squares, no sqrt/atan2 unless
-        a clamp acts), and the servoL lookahead and gain."""
+        """The control period and what :meth:`servo_pose` derives from it, ``[safety]`` and ``[ur]``
+        once: dt, max speed and its square, max velocity change per period and its square, the max
+        rotation per period and the cosine of its half, the servoL lookahead and gain."""
         lim, cfg = self.config.safety, self.config
         max_ang = lim.max_tcp_ang_speed * period
-        half = 0.5 * max_ang
-        tan2 = math.tan(half) ** 2 if half < 0.5 * math.pi else math.inf
+        cos_half = math.cos(0.5 * max_ang) if max_ang < math.pi else -1.0  # a half turn or more: never clamps
+        dv = lim.max_tcp_accel * period
         self._period = period
-        self._limits = (period, lim.max_tcp_speed, lim.max_tcp_speed ** 2, lim.max_tcp_accel * period,
-                        (lim.max_tcp_accel * period) ** 2, max_ang, tan2, cfg.lookahead_time, cfg.gain)
+        self._limits = (period, lim.max_tcp_speed, lim.max_tcp_speed ** 2, dv, dv * dv, max_ang, cos_half,
+                        cfg.lookahead_time, cfg.gain)
 
     def _start(self) -> None:
         rtde_receive, rtde_control = import_ur_rtde()
@@ -459,48 +460,58 @@ class UrArm(Arm):
                 self._sends += 1
             self._mode = "idle"
 
-    def _clamp_target(self, pos: np.ndarray, quat: np.ndarray) -> tuple[float, ...]:
-        """The ``[safety]`` clamps on one servoL target (per period: speed, acceleration, angular speed);
-        returns the new commanded x, y, z, vx, vy, vz, qx, qy, qz, qw (floats). The limits are
-        compared on squares (``_set_period``): a sqrt or atan2 runs only where a clamp acts."""
-        dt, vmax, vmax2, dvmax, dvmax2, max_ang, tan2, _, _ = self._limits
-        x, y, z = pos.tolist() if type(pos) is np.ndarray else (float(v) for v in pos)
-        qx, qy, qz, qw = quat.tolist() if type(quat) is np.ndarray else (float(v) for v in quat)
-        n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        if not (n > 1e-12 and math.isfinite(x + y + z + n)):  # NaN fails both comparisons
+    def servo_pose(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        """The ``[safety]`` clamps on the target (per period: TCP speed, acceleration, angular speed;
+        a non-finite target or a zero quaternion is refused, nothing is sent), then
+        ``servoL(pose, 0, 0, period, lookahead, gain)`` with the clamped pose.
+
+        One method on Python floats, the limits derived once (``_set_period``) and compared on squares
+        and on the rotation's cosine, so that a sqrt/sin runs only where a clamp acts: each Python
+        call and C call costs µs from the cold caches after a period's wait (bench_devices.py)."""
+        c = self._rtde_c
+        if c is None:
+            raise DeviceError("UR arm was opened without the control interface (receive only)")
+        dt, vmax, vmax2, dvmax, dvmax2, max_ang, cos_half, lookahead, gain = self._limits
+        x, y, z = pos.tolist() if type(pos) is _ND else (float(v) for v in pos)
+        qx, qy, qz, qw = quat.tolist() if type(quat) is _ND else (float(v) for v in quat)
+        n = _sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        if not (n > 1e-12 and _isfinite(x + y + z + n)):  # NaN fails both comparisons
             raise SafetyStop(f"UR controller {self.host}: servoL target refused (not finite, or a zero quaternion)")
         qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
-        cmd = self._cmd
-        if cmd is None or self._mode != "servo":
+        mode = self._mode
+        if mode == "servo":
+            cx, cy, cz, cvx, cvy, cvz, px, py, pz, pw = self._cmd
+        else:  # from where the arm is, at rest
+            if mode == "teach":
+                self.teach_mode(False)
             st = self._last_state if self._last_state is not None else self.state()
-            cmd = (*st.pos.tolist(), 0.0, 0.0, 0.0, *st.quat.tolist())
-        cx, cy, cz, cvx, cvy, cvz, px, py, pz, pw = cmd
+            (cx, cy, cz), (px, py, pz, pw), cvx, cvy, cvz = st.pos.tolist(), st.quat.tolist(), 0.0, 0.0, 0.0
         vx, vy, vz = (x - cx) / dt, (y - cy) / dt, (z - cz) / dt
         clamped = False
         sp2 = vx * vx + vy * vy + vz * vz
         if sp2 > vmax2:  # |v| > max_tcp_speed
-            k = vmax / math.sqrt(sp2)
+            k = vmax / _sqrt(sp2)
             vx, vy, vz = vx * k, vy * k, vz * k
             clamped = True
         dx, dy, dz = vx - cvx, vy - cvy, vz - cvz
         dv2 = dx * dx + dy * dy + dz * dz
         if dv2 > dvmax2:  # |dv| / dt > max_tcp_accel
-            k = dvmax / math.sqrt(dv2)
+            k = dvmax / _sqrt(dv2)
             vx, vy, vz = cvx + dx * k, cvy + dy * k, cvz + dz * k
             clamped = True
-        nx, ny, nz = cx + vx * dt, cy + vy * dt, cz + vz * dt
-        # rotation from the last commanded orientation p to q: d = q * conj(p), shortest way (qt.rotvec_between)
+        x, y, z = cx + vx * dt, cy + vy * dt, cz + vz * dt
+        # the rotation d = q * conj(p) from the last commanded orientation p: |dw| = cos(angle / 2) (unit
+        # quaternions), so the angle exceeds max_ang where |dw| < cos(max_ang / 2) (qt.rotvec_between)
         dw = qw * pw + qx * px + qy * py + qz * pz
-        ex = -qw * px + qx * pw - qy * pz + qz * py
-        ey = -qw * py + qx * pz + qy * pw - qz * px
-        ez = -qw * pz - qx * py + qy * px + qz * pw
-        if dw < 0.0:
-            dw, ex, ey, ez = -dw, -ex, -ey, -ez
-        nv2 = ex * ex + ey * ey + ez * ez
-        if nv2 > tan2 * dw * dw:  # angle 2 atan2(|e|, dw) > max_ang (dw >= 0): rotate from p by max_ang about the same axis
+        if -cos_half < dw < cos_half:  # rotate from p by max_ang about the same axis, the shortest way
+            ex = -qw * px + qx * pw - qy * pz + qz * py
+            ey = -qw * py + qx * pz + qy * pw - qz * px
+            ez = -qw * pz - qx * py + qy * px + qz * pw
             h = 0.5 * max_ang
-            s_, c_ = math.sin(h) / math.sqrt(nv2), math.cos(h)
-            ex, ey, ez, dw = ex * s_, ey * s_, ez * s_, c_
+            s_ = _sin(h) / _sqrt(ex * ex + ey * ey + ez * ez)
+            if dw < 0.0:
+                s_ = -s_
+            ex, ey, ez, dw = ex * s_, ey * s_, ez * s_, _cos(h)
             qx = dw * px + ex * pw + ey * pz - ez * py
             qy = dw * py - ex * pz + ey * pw + ez * px
             qz = dw * pz + ex * py - ey * px + ez * pw
@@ -508,25 +519,14 @@ class UrArm(Arm):
             clamped = True
         if clamped:
             self.clamped += 1
-        out = self._cmd = (nx, ny, nz, vx, vy, vz, qx, qy, qz, qw)
-        return out
-
-    def servo_pose(self, pos: np.ndarray, quat: np.ndarray) -> None:
-        """Clamp the target (:meth:`_clamp_target`) and send it: ``servoL(pose, 0, 0, period, lookahead, gain)``."""
-        c = self._rtde_c
-        if c is None:
-            raise DeviceError("UR arm was opened without the control interface (receive only)")
-        if self._mode == "teach":
-            self.teach_mode(False)
-        x, y, z, _, _, _, qx, qy, qz, qw = self._clamp_target(pos, quat)
+        self._cmd = (x, y, z, vx, vy, vz, qx, qy, qz, qw)
         self._mode = "servo"
         if qw < 0.0:  # quaternion.to_rotvec, in floats
             qx, qy, qz, qw = -qx, -qy, -qz, -qw
-        nv = math.sqrt(qx * qx + qy * qy + qz * qz)
-        k = 2.0 * math.atan2(nv, min(qw, 1.0)) / nv if nv > 1e-12 else 2.0
-        lim = self._limits
+        nv = _sqrt(qx * qx + qy * qy + qz * qz)
+        k = 2.0 * _atan2(nv, min(qw, 1.0)) / nv if nv > 1e-12 else 2.0
         with self._lock:
-            ok = c.servoL([x, y, z, qx * k, qy * k, qz * k], 0.0, 0.0, lim[0], lim[7], lim[8])
+            ok = c.servoL([x, y, z, qx * k, qy * k, qz * k], 0.0, 0.0, dt, lookahead, gain)
             self._sends += 1
         if not ok:
             raise self._refused("servoL", hint="check the pendant for a protective stop")
