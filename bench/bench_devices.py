@@ -10,6 +10,8 @@
 3. UR: one control period against the fake controller (subprocess, CB3 125 Hz), µs per period of
      hrc UrArm               state() (pose, speed, force, quaternion) + servo_pose() (clamps, rotvec)
      raw ur_rtde             getTimestamp + getActualTCPPose/Speed/Force + servoL, no checks
+     floor                   raw + one ArmState of numpy arrays from those values (one np.array, its
+                             slices), no rotation, no checks: what any driver returning ArmState pays
    i.e. what the adapter adds on top of the library. Numbers, never assertions.
 4. UR fault matrix (``--faults``): `hrc replay --driver ur` against the fake (e-Series, 500 Hz), ended by
    SIGINT / SIGTERM / SIGHUP / two Ctrl+C's / Ctrl+C at start-up / SIGKILL / a frozen controller / a
@@ -135,8 +137,8 @@ def bench_pty(seconds: float = 2.0) -> None:
 
 
 def bench_ur(periods: int = 400, version: str = "3.15.7.106331", rt_priority: int = 80) -> None:
-    """UrArm state()+servo_pose() against the raw ur_rtde calls, alternating period by period (the same
-    load for both), against the fake controller; watchdog at 2 Hz (the fake is Python on a shared host)."""
+    """UrArm state()+servo_pose() against the raw ur_rtde calls and the floor, in turn period by period
+    (the same load for all), against the fake controller; watchdog at 2 Hz (the fake is Python on a shared host)."""
     try:
         import rtde_control  # noqa: F401
     except ImportError:
@@ -144,6 +146,7 @@ def bench_ur(periods: int = 400, version: str = "3.15.7.106331", rt_priority: in
         return
     from fakes.ur_fixture import start_fake
 
+    from hrc_cli.drivers.base import ArmState
     from hrc_cli.drivers.ur import UrArm, UrConfig
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -151,37 +154,46 @@ def bench_ur(periods: int = 400, version: str = "3.15.7.106331", rt_priority: in
         try:
             arm = UrArm(UrConfig(host=fake.host, stale_after_s=1.0, watchdog_hz=2.0, realtime_priority=rt_priority))
             arm.start()
-            ours, raw = [], []
+            ours, raw, floor = [], [], []
             try:
                 st = arm.state()
                 r, c, cfg = arm._rtde_r, arm._rtde_c, arm.config
-                for k in range(2 * periods):
-                    target = st.pos + np.array([1e-5 * k, 0, 0])
+                for k in range(3 * periods):
+                    target = st.pos + np.array([1e-5 * (k // 3), 0, 0])
                     t0 = time.perf_counter_ns()
-                    if k % 2 == 0:
+                    if k % 3 == 0:
                         arm.state()
                         arm.servo_pose(target, st.quat)
                         ours.append(time.perf_counter_ns() - t0)
-                    else:
+                    elif k % 3 == 1:
                         r.getTimestamp()
                         p = r.getActualTCPPose()
                         r.getActualTCPSpeed()
                         r.getActualTCPForce()
                         c.servoL([*target.tolist(), *p[3:]], 0.0, 0.0, arm.period, cfg.lookahead_time, cfg.gain)
                         raw.append(time.perf_counter_ns() - t0)
+                    else:
+                        ts = r.getTimestamp()
+                        p = r.getActualTCPPose()
+                        a = np.array([p[0], p[1], p[2], 0.0, 0.0, 0.0, 1.0, *r.getActualTCPSpeed(), *r.getActualTCPForce()])
+                        tuple.__new__(ArmState, (ts, a[0:3], a[3:7], a[7:10], a[10:13], a[13:19]))
+                        c.servoL([*target.tolist(), *p[3:]], 0.0, 0.0, arm.period, cfg.lookahead_time, cfg.gain)
+                        floor.append(time.perf_counter_ns() - t0)
                     arm.wait_period()
                 rt = arm._sched is not None
             finally:
                 arm.close()
         finally:
             fake.stop()
-    print(f"\nUR control period against the fake controller ({periods} + {periods} periods alternating, "
+    print(f"\nUR control period against the fake controller ({periods} periods each, in turn, "
           f"{1 / arm.period:.0f} Hz, SCHED_FIFO {'on' if rt else 'off'}), µs:")
-    a_ours, a_raw = np.array(ours) / 1e3, np.array(raw) / 1e3
-    for name, a in (("hrc UrArm state+servo_pose", a_ours), ("raw ur_rtde getters+servoL", a_raw)):
+    a_ours, a_raw, a_floor = np.array(ours) / 1e3, np.array(raw) / 1e3, np.array(floor) / 1e3
+    for name, a in (("hrc UrArm state+servo_pose", a_ours), ("raw ur_rtde getters+servoL", a_raw),
+                    ("floor raw + ArmState arrays", a_floor)):
         print(f"{name:30s} p50 {np.percentile(a, 50):8.1f}  p99 {np.percentile(a, 99):8.1f}  max {a.max():8.1f}")
-    print(f"{'ratio hrc / raw':30s} p50 {np.percentile(a_ours, 50) / np.percentile(a_raw, 50):8.2f}  "
-          f"p99 {np.percentile(a_ours, 99) / np.percentile(a_raw, 99):8.2f}")
+    for name, a in (("ratio hrc / raw", a_ours), ("ratio floor / raw", a_floor)):
+        print(f"{name:30s} p50 {np.percentile(a, 50) / np.percentile(a_raw, 50):8.2f}  "
+              f"p99 {np.percentile(a, 99) / np.percentile(a_raw, 99):8.2f}")
 
 
 FAULT_PROFILE = """extends = "ur5e"

@@ -335,9 +335,9 @@ class UrArm(Arm):
         speed = r.getActualTCPSpeed()
         if ts > last:
             self._last_ts, self._fresh_host = ts, time.monotonic()
-        n = math.sqrt(rx * rx + ry * ry + rz * rz)
-        k = math.sin(0.5 * n) / n if n > 2e-12 else 0.5  # quaternion.from_rotvec, in floats
-        qx, qy, qz, qw = rx * k, ry * k, rz * k, math.cos(0.5 * n)
+        n = _sqrt(rx * rx + ry * ry + rz * rz)
+        k = _sin(0.5 * n) / n if n > 2e-12 else 0.5  # quaternion.from_rotvec, in floats
+        qx, qy, qz, qw = rx * k, ry * k, rz * k, _cos(0.5 * n)
         p = self._prev_q
         if p is not None and qx * p[0] + qy * p[1] + qz * p[2] + qw * p[3] < 0.0:  # same hemisphere as before
             qx, qy, qz, qw = -qx, -qy, -qz, -qw
