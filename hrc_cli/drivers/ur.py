@@ -71,6 +71,10 @@ SAFETY_MODES = {1: "NORMAL", 2: "REDUCED", 3: "PROTECTIVE_STOP", 4: "RECOVERY", 
                 10: "VALIDATE_JOINT_ID", 11: "UNDEFINED_SAFETY_MODE", 12: "AUTOMATIC_MODE_SAFEGUARD_STOP",
                 13: "SYSTEM_THREE_POSITION_ENABLING_STOP"}
 RUNTIME_PLAYING = 2
+#: builds an ArmState (a named tuple) in one C call, without the Python-level ``__new__`` (state())
+_new_state = tuple.__new__
+# the per-period path's functions as module globals (one lookup each, bench_devices.py)
+_ND, _sqrt, _sin, _cos, _atan2, _isfinite = np.ndarray, math.sqrt, math.sin, math.cos, math.atan2, math.isfinite
 UR_JOINT_NAMES = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
                   "wrist_3_joint")
 
@@ -141,7 +145,7 @@ class UrArm(Arm):
         self._rtde_r: Any = None
         self._rtde_c: Any = None
         self._probe: ProbeResult | None = None
-        self._period = 1.0 / (config.rate_hz or config.profile_rate_hz)
+        self._set_period(1.0 / (config.rate_hz or config.profile_rate_hz))
         self._mode = "idle"  # idle | servo | speed | teach
         self._cycle: Any = None
         self._last_ts = -math.inf
@@ -154,7 +158,6 @@ class UrArm(Arm):
         self._keeper: threading.Thread | None = None
         self._keeper_stop = threading.Event()
         self._sched: tuple[int, int] | None = None  # the control thread's policy and priority before start
-        self._last_wrench = np.zeros(6)
         self._last_state: ArmState | None = None
         self._closed = False
         self.clamped = 0
@@ -202,13 +205,25 @@ class UrArm(Arm):
             self.close()
             raise
 
+    def _set_period(self, period: float) -> None:
+        """The control period and what :meth:`servo_pose` derives from it, ``[safety]`` and ``[ur]``
+        once: dt, max speed and its square, max velocity change per period and its square, the max
+        rotation per period and the cosine of its half, the servoL lookahead and gain."""
+        lim, cfg = self.config.safety, self.config
+        max_ang = lim.max_tcp_ang_speed * period
+        cos_half = math.cos(0.5 * max_ang) if max_ang < math.pi else -1.0  # a half turn or more: never clamps
+        dv = lim.max_tcp_accel * period
+        self._period = period
+        self._limits = (period, lim.max_tcp_speed, lim.max_tcp_speed ** 2, dv, dv * dv, max_ang, cos_half,
+                        cfg.lookahead_time, cfg.gain)
+
     def _start(self) -> None:
         rtde_receive, rtde_control = import_ur_rtde()
         cfg, host = self.config, self.host
         self._probe = pr = probe(host, connect_timeout=cfg.connect_timeout_s, reply_timeout=cfg.probe_timeout_s,
                                  dashboard=self.control)
         rate = cfg.rate_hz or pr.rate_hz
-        self._period = 1.0 / rate
+        self._set_period(1.0 / rate)
         if self.control:
             if pr.dashboard_error:
                 raise DeviceError(pr.dashboard_error, hint="the control interface needs the dashboard server (port 29999)")
@@ -306,37 +321,37 @@ class UrArm(Arm):
         """The newest controller sample (waits for one newer than the last returned, see the module doc).
 
         Written for few bytecodes and one array: Python floats for the rotation, one ``np.array`` of
-        all 19 values whose slices are the state's vectors (bench_devices.py: after each period's
-        wait the interpreter runs from cold caches, where every numpy call on a 3-vector costs µs)."""
+        all 19 values whose slices are the state's vectors, the named tuple built in one C call
+        (bench_devices.py: after each period's wait the interpreter runs from cold caches, where
+        every numpy call on a 3-vector, and every Python-level call, costs µs)."""
         r = self._rtde_r
         if r is None:
             raise DeviceError("UR arm not started")
         ts = r.getTimestamp()
-        if ts <= self._last_ts:
+        last = self._last_ts
+        if ts <= last:
             ts = self._wait_fresh(r)
-        pose = r.getActualTCPPose()
+        x, y, z, rx, ry, rz = r.getActualTCPPose()
         speed = r.getActualTCPSpeed()
-        if ts > self._last_ts:
+        if ts > last:
             self._last_ts, self._fresh_host = ts, time.monotonic()
-        rx, ry, rz = pose[3], pose[4], pose[5]
-        n = math.sqrt(rx * rx + ry * ry + rz * rz)
-        k = math.sin(0.5 * n) / n if n > 2e-12 else 0.5  # quaternion.from_rotvec, in floats
-        qx, qy, qz, qw = rx * k, ry * k, rz * k, math.cos(0.5 * n)
+        n = _sqrt(rx * rx + ry * ry + rz * rz)
+        k = _sin(0.5 * n) / n if n > 2e-12 else 0.5  # quaternion.from_rotvec, in floats
+        qx, qy, qz, qw = rx * k, ry * k, rz * k, _cos(0.5 * n)
         p = self._prev_q
         if p is not None and qx * p[0] + qy * p[1] + qz * p[2] + qw * p[3] < 0.0:  # same hemisphere as before
             qx, qy, qz, qw = -qx, -qy, -qz, -qw
         self._prev_q = (qx, qy, qz, qw)
         if self.ft is None:
-            a = np.array([pose[0], pose[1], pose[2], qx, qy, qz, qw, *speed, *r.getActualTCPForce()])
+            a = np.array([x, y, z, qx, qy, qz, qw, *speed, *r.getActualTCPForce()])
             wrench = a[13:19]
         else:
-            a = np.array([pose[0], pose[1], pose[2], qx, qy, qz, qw, *speed])
+            a = np.array([x, y, z, qx, qy, qz, qw, *speed])
             sample = self.ft.latest()
             w_sensor = sample.wrench if sample is not None else np.full(6, np.nan)
             rot = qt.mul(a[3:7], self._mount)
             wrench = np.concatenate([qt.rotate(rot, w_sensor[:3]), qt.rotate(rot, w_sensor[3:])])
-        self._last_wrench = wrench
-        st = self._last_state = ArmState(ts, a[0:3], a[3:7], a[7:10], a[10:13], wrench)
+        st = self._last_state = _new_state(ArmState, (ts, a[0:3], a[3:7], a[7:10], a[10:13], wrench))
         return st
 
     def _wait_fresh(self, r: Any) -> float:
@@ -445,75 +460,73 @@ class UrArm(Arm):
                 self._sends += 1
             self._mode = "idle"
 
-    def _clamp_target(self, pos: np.ndarray, quat: np.ndarray) -> tuple[float, ...]:
-        """The ``[safety]`` clamps on one servoL target (per period: speed, acceleration, angular speed);
-        returns the new commanded x, y, z, vx, vy, vz, qx, qy, qz, qw (floats)."""
-        cfg, dt = self.config, self._period
-        x, y, z = pos.tolist() if type(pos) is np.ndarray else (float(v) for v in pos)
-        qx, qy, qz, qw = quat.tolist() if type(quat) is np.ndarray else (float(v) for v in quat)
-        n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        if not (n > 1e-12 and math.isfinite(x + y + z + n)):  # NaN fails both comparisons
+    def servo_pose(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        """The ``[safety]`` clamps on the target (per period: TCP speed, acceleration, angular speed;
+        a non-finite target or a zero quaternion is refused, nothing is sent), then
+        ``servoL(pose, 0, 0, period, lookahead, gain)`` with the clamped pose.
+
+        One method on Python floats, the limits derived once (``_set_period``) and compared on squares
+        and on the rotation's cosine, so that a sqrt/sin runs only where a clamp acts: each Python
+        call and C call costs µs from the cold caches after a period's wait (bench_devices.py)."""
+        c = self._rtde_c
+        if c is None:
+            raise DeviceError("UR arm was opened without the control interface (receive only)")
+        dt, vmax, vmax2, dvmax, dvmax2, max_ang, cos_half, lookahead, gain = self._limits
+        x, y, z = pos.tolist() if type(pos) is _ND else (float(v) for v in pos)
+        qx, qy, qz, qw = quat.tolist() if type(quat) is _ND else (float(v) for v in quat)
+        n = _sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        if not (n > 1e-12 and _isfinite(x + y + z + n)):  # NaN fails both comparisons
             raise SafetyStop(f"UR controller {self.host}: servoL target refused (not finite, or a zero quaternion)")
         qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
-        cmd = self._cmd
-        if cmd is None or self._mode != "servo":
+        mode = self._mode
+        if mode == "servo":
+            cx, cy, cz, cvx, cvy, cvz, px, py, pz, pw = self._cmd
+        else:  # from where the arm is, at rest
+            if mode == "teach":
+                self.teach_mode(False)
             st = self._last_state if self._last_state is not None else self.state()
-            cmd = (*st.pos.tolist(), 0.0, 0.0, 0.0, *st.quat.tolist())
-        cx, cy, cz, cvx, cvy, cvz, px, py, pz, pw = cmd
+            (cx, cy, cz), (px, py, pz, pw), cvx, cvy, cvz = st.pos.tolist(), st.quat.tolist(), 0.0, 0.0, 0.0
         vx, vy, vz = (x - cx) / dt, (y - cy) / dt, (z - cz) / dt
         clamped = False
-        sp = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if sp > cfg.safety.max_tcp_speed:
-            k = cfg.safety.max_tcp_speed / sp
+        sp2 = vx * vx + vy * vy + vz * vz
+        if sp2 > vmax2:  # |v| > max_tcp_speed
+            k = vmax / _sqrt(sp2)
             vx, vy, vz = vx * k, vy * k, vz * k
             clamped = True
         dx, dy, dz = vx - cvx, vy - cvy, vz - cvz
-        acc = math.sqrt(dx * dx + dy * dy + dz * dz) / dt
-        if acc > cfg.safety.max_tcp_accel:
-            k = cfg.safety.max_tcp_accel / acc
+        dv2 = dx * dx + dy * dy + dz * dz
+        if dv2 > dvmax2:  # |dv| / dt > max_tcp_accel
+            k = dvmax / _sqrt(dv2)
             vx, vy, vz = cvx + dx * k, cvy + dy * k, cvz + dz * k
             clamped = True
-        nx, ny, nz = cx + vx * dt, cy + vy * dt, cz + vz * dt
-        # rotation from the last commanded orientation p to q: d = q * conj(p), shortest way (qt.rotvec_between)
+        x, y, z = cx + vx * dt, cy + vy * dt, cz + vz * dt
+        # the rotation d = q * conj(p) from the last commanded orientation p: |dw| = cos(angle / 2) (unit
+        # quaternions), so the angle exceeds max_ang where |dw| < cos(max_ang / 2) (qt.rotvec_between)
         dw = qw * pw + qx * px + qy * py + qz * pz
-        ex = -qw * px + qx * pw - qy * pz + qz * py
-        ey = -qw * py + qx * pz + qy * pw - qz * px
-        ez = -qw * pz - qx * py + qy * px + qz * pw
-        if dw < 0.0:
-            dw, ex, ey, ez = -dw, -ex, -ey, -ez
-        nv = math.sqrt(ex * ex + ey * ey + ez * ez)
-        ang = 2.0 * math.atan2(nv, min(dw, 1.0))
-        max_ang = cfg.safety.max_tcp_ang_speed * dt
-        if ang > max_ang:  # rotate from p by max_ang about the same axis
+        if -cos_half < dw < cos_half:  # rotate from p by max_ang about the same axis, the shortest way
+            ex = -qw * px + qx * pw - qy * pz + qz * py
+            ey = -qw * py + qx * pz + qy * pw - qz * px
+            ez = -qw * pz - qx * py + qy * px + qz * pw
             h = 0.5 * max_ang
-            s_, c_ = math.sin(h) / nv, math.cos(h)
-            ex, ey, ez, dw = ex * s_, ey * s_, ez * s_, c_
+            s_ = _sin(h) / _sqrt(ex * ex + ey * ey + ez * ez)
+            if dw < 0.0:
+                s_ = -s_
+            ex, ey, ez, dw = ex * s_, ey * s_, ez * s_, _cos(h)
             qx = dw * px + ex * pw + ey * pz - ez * py
             qy = dw * py - ex * pz + ey * pw + ez * px
             qz = dw * pz + ex * py - ey * px + ez * pw
             qw = dw * pw - ex * px - ey * py - ez * pz
             clamped = True
-        self.clamped += clamped
-        out = (nx, ny, nz, vx, vy, vz, qx, qy, qz, qw)
-        self._cmd = out
-        return out
-
-    def servo_pose(self, pos: np.ndarray, quat: np.ndarray) -> None:
-        """Clamp the target (:meth:`_clamp_target`) and send it: ``servoL(pose, 0, 0, period, lookahead, gain)``."""
-        c = self._rtde_c
-        if c is None:
-            raise DeviceError("UR arm was opened without the control interface (receive only)")
-        if self._mode == "teach":
-            self.teach_mode(False)
-        x, y, z, _, _, _, qx, qy, qz, qw = self._clamp_target(pos, quat)
+        if clamped:
+            self.clamped += 1
+        self._cmd = (x, y, z, vx, vy, vz, qx, qy, qz, qw)
         self._mode = "servo"
         if qw < 0.0:  # quaternion.to_rotvec, in floats
             qx, qy, qz, qw = -qx, -qy, -qz, -qw
-        nv = math.sqrt(qx * qx + qy * qy + qz * qz)
-        k = 2.0 * math.atan2(nv, min(qw, 1.0)) / nv if nv > 1e-12 else 2.0
-        cfg = self.config
+        nv = _sqrt(qx * qx + qy * qy + qz * qz)
+        k = 2.0 * _atan2(nv, min(qw, 1.0)) / nv if nv > 1e-12 else 2.0
         with self._lock:
-            ok = c.servoL([x, y, z, qx * k, qy * k, qz * k], 0.0, 0.0, self._period, cfg.lookahead_time, cfg.gain)
+            ok = c.servoL([x, y, z, qx * k, qy * k, qz * k], 0.0, 0.0, dt, lookahead, gain)
             self._sends += 1
         if not ok:
             raise self._refused("servoL", hint="check the pendant for a protective stop")
