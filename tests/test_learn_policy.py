@@ -59,13 +59,36 @@ def test_learn_cycle_moves_half_way_to_a_shifted_repetition():
     cyc = CycleSamples(t=u * pol.tau, pos=meas, quat=np.tile([0.0, 0, 0, 1], (n, 1)), nu=np.full(n, 1.2),
                        nu_c=np.ones(n), nu_h=np.full(n, 0.2), phase=np.exp(-pol.alpha_x * u))
     for method in ("projection", "dtw", "phase"):
-        new, diag = learn_cycle(pol, cyc, method, LearningRates(zeta_p=0.5, zeta_nu=0.5, temporal="paper"))
+        new, diag = learn_cycle(pol, cyc, method, LearningRates(zeta_p=0.5, zeta_nu=0.5, temporal="paper", variance="paper"))
         nt = new.tables()
         assert np.allclose(nt.pos[10:-10, 2], 0.002, atol=2e-4), method        # Eq. 6 with zeta 0.5
         assert np.allclose(nt.nu_c[10:-10], 1.1, atol=0.01), method             # Eq. 11, first cycle
         assert new.cycles == 1 and not diag["suspended"].any()
         # Eq. 13: Sigma = 0.5 (1e-5 + 0.5 * 0.004^2) along z
         assert np.allclose(nt.sigma_p[10:-10, 2, 2], 0.5 * (1e-5 + 0.5 * 1.6e-5), rtol=0.05), method
+
+
+def test_hand_variance_rule_reads_the_force_and_the_paper_rule_ignores_it():
+    pol = _policy()
+    tab = pol.tables()
+    n = 600
+    u = np.linspace(0, 1, n)
+    meas = np.column_stack([np.interp(u, pol.u, tab.pos[:, k]) for k in range(3)]) + np.array([0.0, 0.0, 0.001])
+    force = np.tile([0.0, 0.0, 2.0], (n, 1))  # 2 N across the path (z) holds the robot 1 mm off at 2000 N/m
+    kw = dict(t=u * pol.tau, pos=meas, quat=np.tile([0.0, 0, 0, 1], (n, 1)), nu=np.ones(n), nu_c=np.ones(n),
+              nu_h=np.zeros(n), phase=np.exp(-pol.alpha_x * u))
+    paper, _ = learn_cycle(pol, CycleSamples(**kw, force=force), "phase", LearningRates(variance="paper"))
+    hand, diag = learn_cycle(pol, CycleSamples(**kw, force=force), "phase",
+                             LearningRates(variance="hand", hand_stiffness=500.0))
+    assert np.allclose(diag["d_var"][10:-10, 2], 0.001 + 2.0 / 500.0, atol=1e-4)  # d + F / K_h (Eq. 13's input)
+    assert np.allclose(hand.tables().pos, paper.tables().pos)                      # the path learns the same
+    mid = slice(10, -10)
+    # Eq. 13 from the initial 1e-5: 0.5 (1e-5 + 0.5 d^2) with d = 1 mm (paper) and 5 mm (hand)
+    assert np.allclose(paper.tables().sigma_p[mid, 2, 2], 0.5 * (1e-5 + 0.5 * 1e-6), rtol=0.02)
+    assert np.allclose(hand.tables().sigma_p[mid, 2, 2], 0.5 * (1e-5 + 0.5 * 25e-6), rtol=0.02)
+    assert np.all(hand.tables().kdiag[mid, 2] <= paper.tables().kdiag[mid, 2])
+    with pytest.raises(ValueError, match="measured force"):
+        learn_cycle(pol, CycleSamples(**kw), "phase", LearningRates(variance="hand"))
 
 
 def test_policy_file_round_trip_and_errors(tmp_path):

@@ -103,7 +103,7 @@ def _start_pulling_cycles(rule: str, cycles: int = 14) -> np.ndarray:
     from test_learn_policy import _policy
 
     pol = _policy()
-    rates = LearningRates(zeta_nu=0.5, temporal=rule)
+    rates = LearningRates(zeta_nu=0.5, temporal=rule, variance="paper")
     out = []
     for _ in range(cycles):
         tab = pol.tables()

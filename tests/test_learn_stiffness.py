@@ -12,6 +12,7 @@ from hrc_cli.learn.stiffness import (
     covariance_update,
     damping_diag,
     frenet_serret,
+    hand_deviation,
     stiffness_path_frame,
     to_base,
     to_path_frame,
@@ -88,3 +89,37 @@ def test_negative_stiffness_bound_is_a_profile_error(tmp_path):
     bad.write_text('extends = "rod-groove"\n[stiffness]\nk_min = 5000.0\n')
     with pytest.raises(ProfileError, match="must be <= k_max"):
         StiffnessBounds.from_profile(load_profile(bad))
+
+
+def _series_spring_cycles(k_h: float, k_r: float, cycles: int = 400, g: int = 5) -> tuple[np.ndarray, ...]:
+    """A hand spring ``k_h`` towards an intended deviation ``d_h ~ N(0, (2 mm)^2)`` across the path (y, z),
+    in series with a robot of stiffness ``k_r``: the robot moves ``d = k_h / (k_h + k_r) d_h`` and the
+    sensor reads ``F = k_r d``, plus a tangential push (x) that sets the speed and is no deviation."""
+    rng = np.random.default_rng(7)
+    d_h = np.zeros((cycles, g, 3))
+    d_h[:, :, 1:] = rng.normal(0.0, 0.002, size=(cycles, 1, 2))  # one intended deviation per cycle
+    d = k_h / (k_h + k_r) * d_h
+    force = k_r * d + np.array([5.0, 0.0, 0.0])
+    return d_h, d, force
+
+
+def _ewma(deltas: np.ndarray) -> np.ndarray:
+    sig = np.zeros((deltas.shape[1], 3, 3))
+    for d in deltas:
+        sig = covariance_update(sig, d, 0.05)
+    return sig
+
+
+def test_hand_deviation_recovers_the_intended_variance_the_measured_one_does_not():
+    k_h, k_r = 300.0, 2000.0                  # a soft hand on a robot that has stiffened
+    d_h, d, force = _series_spring_cycles(k_h, k_r)
+    tangent = np.tile([1.0, 0.0, 0.0], (d.shape[1], 1))
+    est = np.stack([hand_deviation(d[i], force[i], tangent, k_h) for i in range(d.shape[0])])
+    assert np.allclose(est, d_h, atol=1e-12)  # exact for the right hand stiffness, tangential push ignored
+    want, paper, hand = _ewma(d_h)[0, 2, 2], _ewma(d)[0, 2, 2], _ewma(est)[0, 2, 2]
+    assert hand == pytest.approx(want, rel=1e-9)
+    assert paper == pytest.approx((k_h / (k_h + k_r)) ** 2 * want, rel=1e-9)  # 1.7 % of the person's variance
+    # an assumed hand stiffer than the person's: between the two, and at least (k_h / k_hat)^2 of the truth
+    est800 = np.stack([hand_deviation(d[i], force[i], tangent, 800.0) for i in range(d.shape[0])])
+    hand800 = _ewma(est800)[0, 2, 2]
+    assert paper < (k_h / 800.0) ** 2 * want < hand800 < want

@@ -14,6 +14,10 @@
   bound ``k / eps`` directly, and clip below at ``k_min`` (the most compliant the robot gets).
 * Damping (the paper: "it is necessary to adjust also the controller damping"): per path axis
   ``d_i = 2 xi sqrt(m k_i)``, ``D = R diag(d) R^T`` (critically damped for ``xi = 1``).
+* Ours, the deviation that feeds Eq. 13 (``[learning] variance_rule``): ``paper`` takes the measured
+  ``d = p_m - p_l``; ``hand`` takes :func:`hand_deviation`, the person's intended deviation estimated
+  from the measured one and the measured force, so that a stiff robot does not read a soft hand's
+  variability as consistency (docs/operator.md, issue 15).
 * Rotational stiffness: Eq. 21's covariance in the Frenet-Serret frame of the angular motion
   (tangent = normalised angular velocity), ``k_r,i = k_r,max eps_r / (Sigma'_q,ii + eps_r)``.
 """
@@ -31,6 +35,27 @@ def covariance_update(sigma: np.ndarray, delta: np.ndarray, zeta: float) -> np.n
     """Eqs. 13 and 21 on a phase grid: ``(1 - zeta) (Sigma + zeta d d^T)``; sigma (G,3,3), delta (G,3)."""
     d = np.asarray(delta, dtype=float)
     return (1.0 - zeta) * (np.asarray(sigma, dtype=float) + zeta * np.einsum("gi,gj->gij", d, d))
+
+
+def hand_deviation(delta: np.ndarray, force: np.ndarray, tangent: np.ndarray, hand_stiffness: float) -> np.ndarray:
+    """The person's intended deviation across the path, ``d_h = d + P F / K_h`` (G, 3), ``P = I - t t^T``.
+
+    The interaction is the person's hand, a spring ``K_h`` towards the intended point ``h``, in series
+    with the robot's impedance ``K_r`` around its reference ``p_l``; the F/T sensor measures the hand's
+    force ``F = K_h (h - p)``, so ``h - p_l = (p - p_l) + F / K_h`` exactly (hand damping aside).
+    Quasi-statically ``F = K_r d`` and the measured deviation is ``d = K_h / (K_h + K_r) d_h``: Eq. 13
+    on ``d`` sees a variance ``(K_h / (K_h + K_r))^2`` times the person's, which falls as Eq. 20 stiffens
+    the robot, which stiffens it further (a positive feedback, worst for a soft hand). ``K_h`` is not
+    known to the robot; with an assumed ``hand_stiffness`` ``K^`` the estimate is
+    ``d_h K_h / (K_h + K_r) (K^ + K_r) / K^``: exact for ``K_h = K^``, and for a softer hand it tends to
+    ``K_h / K^`` of the intended deviation as ``K_r`` grows instead of to 0 (the paper's ``d``), so the
+    feedback stays bounded. Only the components across the path (``tangent``, unit rows) are corrected:
+    along it the person's force sets the speed (Eqs. 2-4), not the path."""
+    d = np.asarray(delta, dtype=float)
+    f = np.asarray(force, dtype=float)
+    t = np.asarray(tangent, dtype=float)
+    f_lat = f - np.sum(f * t, axis=1, keepdims=True) * t
+    return d + f_lat / float(hand_stiffness)
 
 
 def frenet_serret(

@@ -70,6 +70,8 @@ class LearningConfig(Settings, table="learning"):
     max_cycle_time: float = setting(60.0, unit="s", min=1.0, max=3600.0, help="a cycle longer than this is stopped")
     demo_speed_threshold: float = setting(0.003, unit="m/s", min=0.0, max=1.0, help="the demonstration starts and ends at this speed")
     demo_damping: float = setting(30.0, unit="N·s/m", min=1.0, max=1e4, help="Cartesian damping of the compliant demonstration")
+    demo_deadband: float = setting(1.0, unit="N", min=0.0, max=100.0,
+                                   help="force dead band of the compliant demonstration (a hand of stiffness K stops deadband / K short)")
     rates: LearningRates = field(default_factory=LearningRates)
     scaling: SpeedScaling = field(default_factory=SpeedScaling)
     bounds: StiffnessBounds = field(default_factory=StiffnessBounds)
@@ -247,7 +249,7 @@ def _demonstrate(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: Learnin
 
     meta = {"profile": portable_path(args.profile.path), "cycle": "0", "mode": "demonstration", "seed": str(args.seed)}
     st0 = arm.state()
-    demo = CompliantDemo(st0.pos, st0.quat, cfg.demo_damping)
+    demo = CompliantDemo(st0.pos, st0.quat, cfg.demo_damping, deadband=cfg.demo_deadband)
     with RecordingWriter(out / "cycle-00.mcap", metadata=meta, background=paced(args.driver, args.realtime),
                          time_base=time_base_for(args.driver), live=args.live) as rec:
         loop = ControlLoop(arm, limits, mode="servo", recorder=rec, before_command=[demo.before_command],
