@@ -70,7 +70,7 @@ class LearningConfig(Settings, table="learning"):
     max_cycle_time: float = setting(60.0, unit="s", min=1.0, max=3600.0, help="a cycle longer than this is stopped")
     demo_speed_threshold: float = setting(0.003, unit="m/s", min=0.0, max=1.0, help="the demonstration starts and ends at this speed")
     demo_damping: float = setting(30.0, unit="N·s/m", min=1.0, max=1e4, help="Cartesian damping of the compliant demonstration")
-    demo_deadband: float = setting(1.0, unit="N", min=0.0, max=100.0,
+    demo_deadband: float = setting(0.25, unit="N", min=0.0, max=100.0,
                                    help="force dead band of the compliant demonstration (a hand of stiffness K stops deadband / K short)")
     rates: LearningRates = field(default_factory=LearningRates)
     scaling: SpeedScaling = field(default_factory=SpeedScaling)
