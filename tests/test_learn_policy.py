@@ -68,27 +68,30 @@ def test_learn_cycle_moves_half_way_to_a_shifted_repetition():
         assert np.allclose(nt.sigma_p[10:-10, 2, 2], 0.5 * (1e-5 + 0.5 * 1.6e-5), rtol=0.05), method
 
 
-def test_hand_variance_rule_scales_the_deviation_by_the_robots_stiffness_and_paper_does_not():
-    skill = {"name": "arc", "task": "test"}
-    skill["id"] = skill_id(skill)
-    pol = Policy.initial(skill, _nominal(), alpha_x=4.6, n_basis=30, grid=150, initial_variance=1e-7)
+def test_force_and_stiffness_variance_rules_estimate_the_hand_and_the_paper_rule_does_not():
+    pol = _policy()
     tab = pol.tables()
-    assert np.all(tab.kdiag[:, 2] > 2000.0)  # a robot that has stiffened: 3000 * 2.5e-7 / (1e-7 + 2.5e-7) N/m
     n = 600
     u = np.linspace(0, 1, n)
     meas = np.column_stack([np.interp(u, pol.u, tab.pos[:, k]) for k in range(3)]) + np.array([0.0, 0.0, 0.001])
-    cyc = CycleSamples(t=u * pol.tau, pos=meas, quat=np.tile([0.0, 0, 0, 1], (n, 1)), nu=np.ones(n), nu_c=np.ones(n),
-                       nu_h=np.zeros(n), phase=np.exp(-pol.alpha_x * u))
-    paper, _ = learn_cycle(pol, cyc, "phase", LearningRates(variance="paper"))
-    hand, diag = learn_cycle(pol, cyc, "phase", LearningRates(variance="hand", hand_stiffness=500.0))
+    force = np.tile([0.0, 0.0, 2.0], (n, 1))  # 2 N across the path (z) holds the robot 1 mm off at 2000 N/m
+    kw = dict(t=u * pol.tau, pos=meas, quat=np.tile([0.0, 0, 0, 1], (n, 1)), nu=np.ones(n), nu_c=np.ones(n),
+              nu_h=np.zeros(n), phase=np.exp(-pol.alpha_x * u))
+    paper, _ = learn_cycle(pol, CycleSamples(**kw, force=force), "phase", LearningRates(variance="paper"))
+    hand, diag = learn_cycle(pol, CycleSamples(**kw, force=force), "phase",
+                             LearningRates(variance="force", hand_stiffness=500.0))
+    assert np.allclose(diag["d_var"][10:-10, 2], 0.001 + 2.0 / 500.0, atol=1e-4)  # d + F / K_h (Eq. 13's input)
+    assert np.allclose(hand.tables().pos, paper.tables().pos)                      # the path learns the same
     mid = slice(10, -10)
-    k_z = tab.kdiag[mid, 2]  # z is the binormal of this planar path: lateral
-    assert np.allclose(diag["d_var"][mid, 2], 0.001 * (1.0 + k_z / 500.0), rtol=1e-3)  # d + K_r d / K_h
-    assert np.allclose(hand.tables().pos, paper.tables().pos)                         # the path learns the same
-    # Eq. 13 from the initial 1e-7: 0.5 (1e-7 + 0.5 d^2), d = 1 mm (paper) or the hand's estimate (~5 mm)
-    assert np.allclose(paper.tables().sigma_p[mid, 2, 2], 0.5 * (1e-7 + 0.5 * 1e-6), rtol=0.02)
-    assert np.allclose(hand.tables().sigma_p[mid, 2, 2], 0.5 * (1e-7 + 0.5 * diag["d_var"][mid, 2] ** 2), rtol=0.02)
+    # Eq. 13 from the initial 1e-5: 0.5 (1e-5 + 0.5 d^2) with d = 1 mm (paper) and 5 mm (hand)
+    assert np.allclose(paper.tables().sigma_p[mid, 2, 2], 0.5 * (1e-5 + 0.5 * 1e-6), rtol=0.02)
+    assert np.allclose(hand.tables().sigma_p[mid, 2, 2], 0.5 * (1e-5 + 0.5 * 25e-6), rtol=0.02)
     assert np.all(hand.tables().kdiag[mid, 2] <= paper.tables().kdiag[mid, 2])
+    _, sdiag = learn_cycle(pol, CycleSamples(**kw), "phase", LearningRates(variance="stiffness", hand_stiffness=500.0))
+    k_z = tab.kdiag[mid, 2]  # z is the binormal of this planar path: K_r d across it
+    assert np.allclose(sdiag["d_var"][mid, 2], 0.001 * (1.0 + k_z / 500.0), rtol=1e-3)
+    with pytest.raises(ValueError, match="measured force"):
+        learn_cycle(pol, CycleSamples(**kw), "phase", LearningRates(variance="force"))
 
 
 def test_policy_file_round_trip_and_errors(tmp_path):

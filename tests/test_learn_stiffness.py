@@ -91,16 +91,16 @@ def test_negative_stiffness_bound_is_a_profile_error(tmp_path):
         StiffnessBounds.from_profile(load_profile(bad))
 
 
-def _series_spring_cycles(k_h: float, k_r: float, cycles: int = 400, g: int = 5) -> tuple[np.ndarray, np.ndarray]:
+def _series_spring_cycles(k_h: float, k_r: float, cycles: int = 400, g: int = 5) -> tuple[np.ndarray, ...]:
     """A hand spring ``k_h`` towards an intended deviation ``d_h ~ N(0, (2 mm)^2)`` across the path (y, z),
-    in series with a robot of stiffness ``k_r``: the robot moves ``d = k_h / (k_h + k_r) d_h`` across the
-    path, and along it (x) a timing offset that is no deviation of the path."""
+    in series with a robot of stiffness ``k_r``: the robot moves ``d = k_h / (k_h + k_r) d_h`` and the
+    sensor reads ``F = k_r d``, plus a tangential push (x) that sets the speed and is no deviation."""
     rng = np.random.default_rng(7)
     d_h = np.zeros((cycles, g, 3))
     d_h[:, :, 1:] = rng.normal(0.0, 0.002, size=(cycles, 1, 2))  # one intended deviation per cycle
     d = k_h / (k_h + k_r) * d_h
-    d[:, :, 0] = 0.003
-    return d_h, d
+    force = k_r * d + np.array([5.0, 0.0, 0.0])
+    return d_h, d, force
 
 
 def _ewma(deltas: np.ndarray) -> np.ndarray:
@@ -112,20 +112,14 @@ def _ewma(deltas: np.ndarray) -> np.ndarray:
 
 def test_hand_deviation_recovers_the_intended_variance_the_measured_one_does_not():
     k_h, k_r = 300.0, 2000.0                  # a soft hand on a robot that has stiffened
-    d_h, d = _series_spring_cycles(k_h, k_r)
-    g = d.shape[1]
-    tangent = np.tile([1.0, 0.0, 0.0], (g, 1))
-    stiff = np.broadcast_to(np.diag([1000.0, k_r, k_r]), (g, 3, 3))
-
-    def est(k_hat: float) -> np.ndarray:
-        return np.stack([hand_deviation(d[i], stiff, tangent, k_hat) for i in range(d.shape[0])])
-
-    e300 = est(k_h)
-    assert np.allclose(e300[:, :, 1:], d_h[:, :, 1:], atol=1e-12)  # exact for the right hand stiffness
-    assert np.allclose(e300[:, :, 0], d[:, :, 0])                   # nothing added along the path
-    want, paper, hand = _ewma(d_h)[0, 2, 2], _ewma(d)[0, 2, 2], _ewma(e300)[0, 2, 2]
+    d_h, d, force = _series_spring_cycles(k_h, k_r)
+    tangent = np.tile([1.0, 0.0, 0.0], (d.shape[1], 1))
+    est = np.stack([hand_deviation(d[i], force[i], tangent, k_h) for i in range(d.shape[0])])
+    assert np.allclose(est, d_h, atol=1e-12)  # exact for the right hand stiffness, tangential push ignored
+    want, paper, hand = _ewma(d_h)[0, 2, 2], _ewma(d)[0, 2, 2], _ewma(est)[0, 2, 2]
     assert hand == pytest.approx(want, rel=1e-9)
     assert paper == pytest.approx((k_h / (k_h + k_r)) ** 2 * want, rel=1e-9)  # 1.7 % of the person's variance
     # an assumed hand stiffer than the person's: between the two, and at least (k_h / k_hat)^2 of the truth
-    hand800 = _ewma(est(800.0))[0, 2, 2]
+    est800 = np.stack([hand_deviation(d[i], force[i], tangent, 800.0) for i in range(d.shape[0])])
+    hand800 = _ewma(est800)[0, 2, 2]
     assert paper < (k_h / 800.0) ** 2 * want < hand800 < want

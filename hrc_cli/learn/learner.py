@@ -6,7 +6,8 @@ baseline), then on every grid phase
 * spatial (Eqs. 5-7, 8-10):   ``p~ += zeta_p (p_m - p_l)``, ``q~ = exp(zeta_o omega / 2) * q~``
 * covariances (Eqs. 13, 21):  ``Sigma = (1 - zeta)(Sigma + zeta d d^T)``, with ``d`` the measured
   deviation (``variance_rule = "paper"``) or the person's intended one estimated from it and the
-  robot's stiffness (``"hand"``, :func:`~hrc_cli.learn.stiffness.hand_deviation`)
+  F/T force (``"force"``) or the robot's impedance force (``"stiffness"``),
+  :func:`~hrc_cli.learn.stiffness.hand_deviation`
 * temporal (Eqs. 11-12, 14):  ``nu_c += zeta_nu (nu_l - nu_{l-1} + nu_h)`` and ``Sigma_nu``,
   suspended on the phases where the operator was stopping the robot (``temporal_rule``: the paper's
   rule or our gated one, :func:`temporal_step`),
@@ -53,16 +54,18 @@ class LearningRates(Settings, table="learning"):
                             help="paper: Eq. 11 as written; gated: Eq. 11 where nu sets the speed, the demonstrated timing where the path is at rest")
     gate_fraction: float = setting(0.25, key="temporal_gate_fraction", above=0.0, max=1.0,
                                    help="gated: full rate where the nominal speed is at least this share of its peak")
-    variance: str = setting("hand", key="variance_rule", choices=("paper", "hand"),
-                            help="paper: Eq. 13 on the measured deviation; hand: on the person's intended deviation, "
-                                 "measured deviation (1 + robot stiffness / variance_hand_stiffness) across the path")
+    variance: str = setting("force", key="variance_rule", choices=("paper", "force", "stiffness"),
+                            help="paper: Eq. 13 on the measured deviation d; force: on the person's intended deviation "
+                                 "d + F / variance_hand_stiffness across the path (F: the F/T force); stiffness: the same with "
+                                 "the robot's impedance force K_r d for F")
     hand_stiffness: float = setting(800.0, key="variance_hand_stiffness", unit="N/m", above=0.0, max=1e6,
-                                    help="hand: the person's hand stiffness assumed by the estimate (the stiff end of the population)")
+                                    help="force, stiffness: the person's hand stiffness assumed by the estimate (the stiff end of the population)")
 
 
 @dataclass
 class CycleSamples:
-    """What one cycle measured, per control period: time (s), pose, speed factors, commanded phase."""
+    """What one cycle measured, per control period: time (s), pose, speed factors, commanded phase and,
+    when known, the F/T force of the person (N, base frame; the ``force`` variance rule needs it)."""
 
     t: np.ndarray
     pos: np.ndarray
@@ -71,11 +74,12 @@ class CycleSamples:
     nu_c: np.ndarray
     nu_h: np.ndarray
     phase: np.ndarray
+    force: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = np.asarray(self.t).size
-        for name in ("pos", "quat", "nu", "nu_c", "nu_h", "phase"):
-            if np.asarray(getattr(self, name)).shape[0] != n:
+        for name in ("pos", "quat", "nu", "nu_c", "nu_h", "phase", "force"):
+            if getattr(self, name) is not None and np.asarray(getattr(self, name)).shape[0] != n:
                 raise ValueError(f"cycle samples: {name} has a different length than t")
         if n < 4:
             raise ValueError("a cycle needs at least 4 samples")
@@ -201,7 +205,13 @@ def learn_cycle(policy: Policy, cyc: CycleSamples, method: str, rates: LearningR
     p_tilde, dp = offset_update(p_tilde_old, tab.pos, p_m, z.zeta_p)
     q_tilde, omega = quat_offset_update(q_tilde_old, tab.quat, q_m, z.zeta_o)
     # covariances (Eqs. 13, 21) and temporal learning (Eqs. 11-12, 14)
-    d_var = hand_deviation(dp, tab.stiffness, tab.tangent, z.hand_stiffness) if z.variance == "hand" else dp
+    d_var = dp
+    if z.variance == "force":
+        if cyc.force is None:
+            raise ValueError("the force variance rule needs the cycle's measured force")
+        d_var = hand_deviation(dp, sample_at(np.asarray(cyc.force, dtype=float), kappa), tab.tangent, z.hand_stiffness)
+    elif z.variance == "stiffness":
+        d_var = hand_deviation(dp, np.einsum("gij,gj->gi", tab.stiffness, dp), tab.tangent, z.hand_stiffness)
     sig_p = covariance_update(tab.sigma_p, d_var, z.zeta_p)
     sig_q = covariance_update(tab.sigma_q, omega, z.zeta_o)
     nu_c_new = temporal_step(tab, nu_m, policy.nu_prev, nuh_m, z, suspended)

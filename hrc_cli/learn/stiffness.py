@@ -15,8 +15,8 @@
 * Damping (the paper: "it is necessary to adjust also the controller damping"): per path axis
   ``d_i = 2 xi sqrt(m k_i)``, ``D = R diag(d) R^T`` (critically damped for ``xi = 1``).
 * Ours, the deviation that feeds Eq. 13 (``[learning] variance_rule``): ``paper`` takes the measured
-  ``d = p_m - p_l``; ``hand`` takes :func:`hand_deviation`, the person's intended deviation estimated
-  from the measured one and the measured force, so that a stiff robot does not read a soft hand's
+  ``d = p_m - p_l``; ``force`` and ``stiffness`` take :func:`hand_deviation`, the person's intended
+  deviation estimated from the measured one and the F/T force or the robot's impedance force, so that a stiff robot does not read a soft hand's
   variability as consistency (docs/operator.md, issue 15).
 * Rotational stiffness: Eq. 21's covariance in the Frenet-Serret frame of the angular motion
   (tangent = normalised angular velocity), ``k_r,i = k_r,max eps_r / (Sigma'_q,ii + eps_r)``.
@@ -37,26 +37,26 @@ def covariance_update(sigma: np.ndarray, delta: np.ndarray, zeta: float) -> np.n
     return (1.0 - zeta) * (np.asarray(sigma, dtype=float) + zeta * np.einsum("gi,gj->gij", d, d))
 
 
-def hand_deviation(delta: np.ndarray, stiffness: np.ndarray, tangent: np.ndarray, hand_stiffness: float) -> np.ndarray:
-    """The person's intended deviation across the path, ``d_h = d + P K_r d / K_h`` (G, 3), ``P = I - t t^T``.
+def hand_deviation(delta: np.ndarray, force: np.ndarray, tangent: np.ndarray, hand_stiffness: float) -> np.ndarray:
+    """The person's intended deviation across the path, ``d_h = d + P F / K_h`` (G, 3), ``P = I - t t^T``.
 
     The interaction is the person's hand, a spring ``K_h`` towards the intended point ``h``, in series
-    with the robot's impedance ``K_r`` (``stiffness``, (G, 3, 3), the one the cycle ran with) around
-    its reference ``p_l``. Quasi-statically the hand's force is the robot's impedance force,
-    ``K_h (h - p) = K_r d`` with ``d = p - p_l``, so ``h - p_l = d + K_r d / K_h`` and the measured
-    deviation is ``d = K_h / (K_h + K_r) d_h``: Eq. 13 on ``d`` sees ``(K_h / (K_h + K_r))^2`` of the
-    person's variance, which falls as Eq. 20 stiffens the robot, which stiffens it further (a positive
-    feedback, worst for a soft hand). ``K_h`` is not known to the robot; with an assumed
-    ``hand_stiffness`` ``K^`` the estimate is ``d_h K_h / (K_h + K_r) (K^ + K_r) / K^``: exact for
-    ``K_h = K^``, and for a softer hand it tends to ``K_h / K^`` of the intended deviation as ``K_r``
-    grows instead of to 0 (the paper's ``d``), so the feedback stays bounded. The robot's force
-    ``K_r d`` stands in for the F/T reading: in contact (the rod in a groove) the sensor between hand
-    and object also reads the part of the person's push that the walls take, which the object cannot
-    follow. Only the components across the path (``tangent``, unit rows) are corrected: along it the
+    with the robot's impedance ``K_r`` around its reference ``p_l``: the hand's force is
+    ``F = K_h (h - p)``, so ``h - p_l = (p - p_l) + F / K_h`` (hand damping aside). Quasi-statically
+    ``F = K_r d`` and the measured deviation is ``d = K_h / (K_h + K_r) d_h``: Eq. 13 on ``d`` sees
+    ``(K_h / (K_h + K_r))^2`` of the person's variance, which falls as Eq. 20 stiffens the robot, which
+    stiffens it further (a positive feedback, worst for a soft hand). ``K_h`` is not known to the
+    robot; with an assumed ``hand_stiffness`` ``K^`` the estimate is, quasi-statically,
+    ``d_h K_h / (K_h + K_r) (K^ + K_r) / K^``: exact for ``K_h = K^``, and for a softer hand it tends to
+    ``K_h / K^`` of the intended deviation as ``K_r`` grows instead of to 0 (the paper's ``d``), so the
+    feedback stays bounded. ``force`` (G, 3) is the F/T reading aligned to the grid (``force`` rule:
+    it also holds the force the admittance's damping and mass take, and in contact the share the walls
+    take) or the robot's impedance force ``K_r d`` (``stiffness`` rule: quasi-static, blind to the
+    walls). Only the components across the path (``tangent``, unit rows) are corrected: along it the
     person's force sets the speed (Eqs. 2-4), not the path."""
     d = np.asarray(delta, dtype=float)
+    f = np.asarray(force, dtype=float)
     t = np.asarray(tangent, dtype=float)
-    f = np.einsum("gij,gj->gi", np.asarray(stiffness, dtype=float), d)
     f_lat = f - np.sum(f * t, axis=1, keepdims=True) * t
     return d + f_lat / float(hand_stiffness)
 

@@ -207,6 +207,7 @@ class LearningHooks:
         return CycleSamples(
             t=np.asarray(r["t"]), pos=np.asarray(r["pos"]), quat=np.asarray(r["quat"]), nu=np.asarray(r["nu"]),
             nu_c=np.asarray(r["nu_c"]), nu_h=np.asarray(r["nu_h"]), phase=np.asarray(r["phase"]),
+            force=np.asarray(r["force"], dtype=float).reshape(-1, 3),
         )
 
     def array(self, key: str) -> np.ndarray:
