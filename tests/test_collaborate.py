@@ -75,7 +75,10 @@ def test_stops_in_cycles_six_to_eight_halt_the_robot(run8):
 
 
 def test_pushing_against_the_tangent_stops_and_resumes_and_is_not_learned(tmp_path, monkeypatch):
-    """``[push]`` (the person holds the object and pushes 12 N against its motion 3 s into cycles 1-2)."""
+    """``[push]`` (the person holds the object and pushes 12 N against its motion 3.5 s into cycles 1-2,
+    seed 3: with the 0.25 N demonstration dead band the demonstration lasts 12.5 s instead of 10.4 s, a push
+    at 3 s came at u = 0.26 instead of 0.31 and, unsuspended, moved nu_c by only -0.013: the test could not
+    tell suspension from none)."""
     import hrc_cli.sessions.learning as session
     from hrc_cli.learn import learner
 
@@ -97,7 +100,7 @@ def test_pushing_against_the_tangent_stops_and_resumes_and_is_not_learned(tmp_pa
     monkeypatch.setattr(operator_module, "operator_from_profile", keep)
     monkeypatch.setattr(session, "learn_cycle", spy)
     prof = tmp_path / "push.toml"
-    prof.write_text('extends = "rod-groove"\n[push]\nat = 3.0\nforce = 12.0\nduration = 1.0\n')
+    prof.write_text('extends = "rod-groove"\n[push]\nat = 3.5\nforce = 12.0\nduration = 1.0\n')
     args = SessionArgs(profile=load_profile(str(prof)), driver="sim", out_dir=tmp_path / "push", ui=Ui(quiet=True),
                        seed=3, cycles=2)
     summary = session.run(args)
