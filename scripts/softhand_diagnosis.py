@@ -18,17 +18,16 @@ from pathlib import Path
 
 import numpy as np
 
+from hrc_cli.io.profiles import load_profile
 from hrc_cli.learn.align import chord_tangents, sample_at
+from hrc_cli.learn.learner import LearningRates
 from hrc_cli.learn.metrics import normalised_path_length
+from hrc_cli.learn.stiffness import StiffnessBounds, across_path
 
 MIDDLE = (0.4, 0.6)
 
 
-def _lateral(d: np.ndarray, t: np.ndarray) -> np.ndarray:
-    return d - np.sum(d * t, axis=1, keepdims=True) * t
-
-
-def cycle_rows(person_dir: Path, k_min: float) -> list[tuple[float, float, float, float]]:
+def cycle_rows(person_dir: Path, k_min: float, chord: float) -> list[tuple[float, float, float, float]]:
     """Per cycle: (lateral K_r in the middle, gain d on d_h, mean |d|^2, mean |d_h|^2), both in m^2."""
     z = np.load(person_dir / "learning.npz")
     cycles = json.loads((person_dir / "summary.json").read_text())["cycles"]
@@ -39,9 +38,9 @@ def cycle_rows(person_dir: Path, k_min: float) -> list[tuple[float, float, float
         pos, gt = z[f"c{c:02d}_pos"], z[f"c{c:02d}_gt_pos"]
         lag = pos.shape[0] - gt.shape[0]  # the ground truth starts with the loop's first step
         kappa = np.clip(z[f"c{c:02d}_kappa_projection"] - lag, 0.0, None)
-        t = chord_tangents(ref, 0.01)
-        d = _lateral(sample_at(pos[lag:], kappa) - ref, t)
-        d_h = _lateral(sample_at(gt, kappa) - ref, t)
+        t = chord_tangents(ref, chord)
+        d = across_path(sample_at(pos[lag:], kappa) - ref, t)
+        d_h = across_path(sample_at(gt, kappa) - ref, t)
         u = normalised_path_length(ref)
         m = (u >= MIDDLE[0]) & (u <= MIDDLE[1])
         gain = float(np.sum(d[m] * d_h[m]) / np.sum(d_h[m] * d_h[m]))
@@ -51,13 +50,15 @@ def cycle_rows(person_dir: Path, k_min: float) -> list[tuple[float, float, float
 
 def main(run_dir: str) -> None:
     pop = json.loads((Path(run_dir) / "summary.json").read_text())
-    k_min = 100.0  # rod-groove's [stiffness] k_min: cycle 1 runs on the initial (most compliant) stiffness
+    profile = load_profile(pop["profile"])
+    k_min = StiffnessBounds.from_profile(profile).k_min  # cycle 1 runs on the initial (most compliant) stiffness
+    chord = LearningRates.from_profile(profile).tangent_chord
     print("person  K_h   K_r c1->cN  gain c1 (series)  gain cN (series)  |d|^2/|d_h|^2 c1 cN  |d_h|^2 c1 cN (mm^2)")
     for p in pop["persons"]:
         if p["error"] is not None:
             continue
         k_h = p["operator"]["stiffness"]
-        rows = cycle_rows(Path(p["out_dir"]), k_min)
+        rows = cycle_rows(Path(p["out_dir"]), k_min, chord)
         (k1, g1, m1, h1), (kn, gn, mn, hn) = rows[0], rows[-1]
         print(f"{p['person']:6d} {k_h:4.0f} {k1:5.0f}->{kn:4.0f}   {g1:.2f} ({k_h / (k_h + k1):.2f})"
               f"       {gn:.2f} ({k_h / (k_h + kn):.2f})       {m1 / h1:.3f} {mn / hn:.3f}"

@@ -50,14 +50,18 @@ def test_initial_policy_is_the_demonstration_at_nu_1():
     assert np.allclose(traj.pos[-1], pol.p0[-1], atol=1e-6)
 
 
+def _shifted_cycle(pol, dz: float, nu_h: float, n: int = 600, **extra) -> CycleSamples:
+    """One repetition of the policy's path shifted by ``dz`` (m) along z, at ``nu = 1 + nu_h``."""
+    tab = pol.tables()
+    u = np.linspace(0, 1, n)
+    meas = np.column_stack([np.interp(u, pol.u, tab.pos[:, k]) for k in range(3)]) + np.array([0.0, 0.0, dz])
+    return CycleSamples(t=u * pol.tau, pos=meas, quat=np.tile([0.0, 0, 0, 1], (n, 1)), nu=np.full(n, 1.0 + nu_h),
+                        nu_c=np.ones(n), nu_h=np.full(n, nu_h), phase=np.exp(-pol.alpha_x * u), **extra)
+
+
 def test_learn_cycle_moves_half_way_to_a_shifted_repetition():
     pol = _policy()
-    tab = pol.tables()
-    n = 600
-    u = np.linspace(0, 1, n)
-    meas = np.column_stack([np.interp(u, pol.u, tab.pos[:, k]) for k in range(3)]) + np.array([0.0, 0.0, 0.004])
-    cyc = CycleSamples(t=u * pol.tau, pos=meas, quat=np.tile([0.0, 0, 0, 1], (n, 1)), nu=np.full(n, 1.2),
-                       nu_c=np.ones(n), nu_h=np.full(n, 0.2), phase=np.exp(-pol.alpha_x * u))
+    cyc = _shifted_cycle(pol, 0.004, 0.2)
     for method in ("projection", "dtw", "phase"):
         new, diag = learn_cycle(pol, cyc, method, LearningRates(zeta_p=0.5, zeta_nu=0.5, temporal="paper", variance="paper"))
         nt = new.tables()
@@ -71,15 +75,10 @@ def test_learn_cycle_moves_half_way_to_a_shifted_repetition():
 def test_force_and_stiffness_variance_rules_estimate_the_hand_and_the_paper_rule_does_not():
     pol = _policy()
     tab = pol.tables()
-    n = 600
-    u = np.linspace(0, 1, n)
-    meas = np.column_stack([np.interp(u, pol.u, tab.pos[:, k]) for k in range(3)]) + np.array([0.0, 0.0, 0.001])
-    force = np.tile([0.0, 0.0, 2.0], (n, 1))  # 2 N across the path (z) holds the robot 1 mm off at 2000 N/m
-    kw = dict(t=u * pol.tau, pos=meas, quat=np.tile([0.0, 0, 0, 1], (n, 1)), nu=np.ones(n), nu_c=np.ones(n),
-              nu_h=np.zeros(n), phase=np.exp(-pol.alpha_x * u))
-    paper, _ = learn_cycle(pol, CycleSamples(**kw, force=force), "phase", LearningRates(variance="paper"))
-    hand, diag = learn_cycle(pol, CycleSamples(**kw, force=force), "phase",
-                             LearningRates(variance="force", hand_stiffness=500.0))
+    force = np.tile([0.0, 0.0, 2.0], (600, 1))  # 2 N across the path (z) holds the robot 1 mm off at 2000 N/m
+    with_force, without = _shifted_cycle(pol, 0.001, 0.0, force=force), _shifted_cycle(pol, 0.001, 0.0)
+    paper, _ = learn_cycle(pol, with_force, "phase", LearningRates(variance="paper"))
+    hand, diag = learn_cycle(pol, with_force, "phase", LearningRates(variance="force", hand_stiffness=500.0))
     assert np.allclose(diag["d_var"][10:-10, 2], 0.001 + 2.0 / 500.0, atol=1e-4)  # d + F / K_h (Eq. 13's input)
     assert np.allclose(hand.tables().pos, paper.tables().pos)                      # the path learns the same
     mid = slice(10, -10)
@@ -87,11 +86,11 @@ def test_force_and_stiffness_variance_rules_estimate_the_hand_and_the_paper_rule
     assert np.allclose(paper.tables().sigma_p[mid, 2, 2], 0.5 * (1e-5 + 0.5 * 1e-6), rtol=0.02)
     assert np.allclose(hand.tables().sigma_p[mid, 2, 2], 0.5 * (1e-5 + 0.5 * 25e-6), rtol=0.02)
     assert np.all(hand.tables().kdiag[mid, 2] <= paper.tables().kdiag[mid, 2])
-    _, sdiag = learn_cycle(pol, CycleSamples(**kw), "phase", LearningRates(variance="stiffness", hand_stiffness=500.0))
+    _, sdiag = learn_cycle(pol, without, "phase", LearningRates(variance="stiffness", hand_stiffness=500.0))
     k_z = tab.kdiag[mid, 2]  # z is the binormal of this planar path: K_r d across it
     assert np.allclose(sdiag["d_var"][mid, 2], 0.001 * (1.0 + k_z / 500.0), rtol=1e-3)
     with pytest.raises(ValueError, match="measured force"):
-        learn_cycle(pol, CycleSamples(**kw), "phase", LearningRates(variance="force"))
+        learn_cycle(pol, without, "phase", LearningRates(variance="force"))
 
 
 def test_policy_file_round_trip_and_errors(tmp_path):

@@ -54,11 +54,14 @@ def hand_deviation(delta: np.ndarray, force: np.ndarray, tangent: np.ndarray, ha
     take) or the robot's impedance force ``K_r d`` (``stiffness`` rule: quasi-static, blind to the
     walls). Only the components across the path (``tangent``, unit rows) are corrected: along it the
     person's force sets the speed (Eqs. 2-4), not the path."""
-    d = np.asarray(delta, dtype=float)
-    f = np.asarray(force, dtype=float)
+    return np.asarray(delta, dtype=float) + across_path(force, tangent) / float(hand_stiffness)
+
+
+def across_path(v: np.ndarray, tangent: np.ndarray) -> np.ndarray:
+    """``(I - t t^T) v`` per row: the part of each vector (G, 3) across the path (``tangent``: unit rows)."""
+    v = np.asarray(v, dtype=float)
     t = np.asarray(tangent, dtype=float)
-    f_lat = f - np.sum(f * t, axis=1, keepdims=True) * t
-    return d + f_lat / float(hand_stiffness)
+    return v - np.sum(v * t, axis=1, keepdims=True) * t
 
 
 def frenet_serret(
