@@ -23,9 +23,20 @@ class FakeUr:
     proc: subprocess.Popen
 
     def records(self) -> list[dict]:
+        """The fake's log, one record a line. The last piece may be a line still being written, and a read
+        that races the fake's append can come back torn (seen once in CI): such a read is taken again,
+        up to 50 times 10 ms apart, then the error is the test's."""
+        for _ in range(49):
+            try:
+                return self._read_records()
+            except json.JSONDecodeError:
+                time.sleep(0.01)
+        return self._read_records()
+
+    def _read_records(self) -> list[dict]:
         if not self.log.exists():
             return []
-        lines = self.log.read_text().split("\n")[:-1]  # the last piece may be a line still being written
+        lines = self.log.read_text().split("\n")[:-1]
         return [json.loads(line) for line in lines if line.strip()]
 
     def commands(self, name: str | None = None) -> list[dict]:
