@@ -74,7 +74,8 @@ RUNTIME_PLAYING = 2
 #: builds an ArmState (a named tuple) in one C call, without the Python-level ``__new__`` (state())
 _new_state = tuple.__new__
 # the per-period path's functions as module globals (one lookup each, bench_devices.py)
-_ND, _sqrt, _sin, _cos, _atan2, _isfinite = np.ndarray, math.sqrt, math.sin, math.cos, math.atan2, math.isfinite
+_ND, _sqrt, _tan, _sin, _cos, _atan2, _INF = np.ndarray, math.sqrt, math.tan, math.sin, math.cos, math.atan2, math.inf
+_monotonic = time.monotonic
 UR_JOINT_NAMES = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
                   "wrist_3_joint")
 
@@ -153,6 +154,8 @@ class UrArm(Arm):
         self._prev_q: tuple[float, float, float, float] | None = None
         self._cmd: tuple[float, ...] | None = None  # last servoL target: x, y, z, vx, vy, vz, qx, qy, qz, qw
         self._lock = threading.Lock()  # one caller of the control interface at a time (the loop or the keeper)
+        self._held = False             # a caller other than servo_pose's servoL holds _lock (_take)
+        self._busy = False             # servo_pose's servoL is in flight without _lock (_take waits for it)
         self._sends = 0                # RTDE input packages sent (each one updates the script's watchdog)
         self._sends_seen = 0           # ... as counted at the last wait_period
         self._keeper: threading.Thread | None = None
@@ -207,14 +210,14 @@ class UrArm(Arm):
 
     def _set_period(self, period: float) -> None:
         """The control period and what :meth:`servo_pose` derives from it, ``[safety]`` and ``[ur]``
-        once: dt, max speed and its square, max velocity change per period and its square, the max
-        rotation per period and the cosine of its half, the servoL lookahead and gain."""
+        once: dt and 1/dt, max speed and its square, max velocity change per period and its square, the
+        max rotation per period and the cosine of its half, the servoL lookahead and gain."""
         lim, cfg = self.config.safety, self.config
         max_ang = lim.max_tcp_ang_speed * period
         cos_half = math.cos(0.5 * max_ang) if max_ang < math.pi else -1.0  # a half turn or more: never clamps
         dv = lim.max_tcp_accel * period
         self._period = period
-        self._limits = (period, lim.max_tcp_speed, lim.max_tcp_speed ** 2, dv, dv * dv, max_ang, cos_half,
+        self._limits = (period, 1.0 / period, lim.max_tcp_speed, lim.max_tcp_speed ** 2, dv, dv * dv, max_ang, cos_half,
                         cfg.lookahead_time, cfg.gain)
 
     def _start(self) -> None:
@@ -258,8 +261,11 @@ class UrArm(Arm):
             if cfg.zero_ft_on_start:
                 self.ft.zero()
         elif self._rtde_c is not None and cfg.zero_ft_on_start:
-            with self._lock:
+            got = self._take()
+            try:
                 self._rtde_c.zeroFtSensor()
+            finally:
+                self._give(got)
         self._cycle = self._rtde_c.initPeriod() if self._rtde_c is not None else None
         if self._rtde_c is not None:
             self._sched = request_realtime(cfg.realtime_priority)
@@ -272,8 +278,11 @@ class UrArm(Arm):
         :meth:`wait_period` kicks it in a period without one. Between runs, while the arm is idle or
         holds its last servo target, a keeper thread kicks it (a SIGKILLed or frozen process kicks no more)."""
         c, f = self._rtde_c, self.config.watchdog_hz
-        with self._lock:
+        got = self._take()
+        try:
             ok = c.setWatchdog(f)
+        finally:
+            self._give(got)
         if not ok:
             raise DeviceError(f"UR controller {self.host}: setWatchdog({f:g}) was refused")
         self._keeper_stop.clear()
@@ -289,13 +298,38 @@ class UrArm(Arm):
             if c is None:
                 return
             if self._sends == seen and self._mode in ("idle", "servo"):
-                with self._lock:
+                got = self._take()
+                try:
                     if self._rtde_c is None:
                         return
-                    with contextlib.suppress(Exception):
-                        c.kickWatchdog()
-                    self._sends += 1
+                    if self._sends == seen:  # not if servo_pose sent meanwhile (_take waited for it)
+                        with contextlib.suppress(Exception):
+                            c.kickWatchdog()
+                        self._sends += 1
+                finally:
+                    self._give(got)
             seen = self._sends
+
+    def _take(self, timeout: float = -1.0) -> bool:
+        """Take the control interface for any call but servo_pose's ``servoL``: the command lock, then
+        wait while that ``servoL`` is in flight. servo_pose takes no lock per period (``_busy``, then
+        ``_held`` is read; here ``_held`` is set, then ``_busy`` is read: under the GIL one of the two
+        sees the other, and servo_pose falls back to the lock). ``timeout`` (s, -1 = none) bounds each
+        wait; returns whether the lock was got, for :meth:`_give`."""
+        got = self._lock.acquire(timeout=timeout)
+        if got:
+            self._held = True
+        if self._busy:
+            deadline = time.monotonic() + timeout if timeout >= 0 else math.inf
+            while self._busy and time.monotonic() < deadline:
+                time.sleep(0.0001)
+        return got
+
+    def _give(self, got: bool) -> None:
+        """Release what :meth:`_take` got."""
+        if got:
+            self._held = False
+            self._lock.release()
 
     def _first_state_wait(self) -> None:
         deadline = time.monotonic() + max(0.5, 20 * self._period)
@@ -334,13 +368,23 @@ class UrArm(Arm):
         x, y, z, rx, ry, rz = r.getActualTCPPose()
         speed = r.getActualTCPSpeed()
         if ts > last:
-            self._last_ts, self._fresh_host = ts, time.monotonic()
+            self._last_ts, self._fresh_host = ts, _monotonic()
+        # quaternion.from_rotvec in floats, sin and cos of n/2 from one tan(n/4): t = tan(n/4) gives
+        # sin(n/2) = 2t / (1 + t^2), cos(n/2) = (1 - t^2) / (1 + t^2), finite for every finite n
         n = _sqrt(rx * rx + ry * ry + rz * rz)
-        k = _sin(0.5 * n) / n if n > 2e-12 else 0.5  # quaternion.from_rotvec, in floats
-        qx, qy, qz, qw = rx * k, ry * k, rz * k, _cos(0.5 * n)
+        if n > 2e-12:
+            t = _tan(0.25 * n)
+            tt = t * t
+            u = 1.0 / (1.0 + tt)
+            k = 2.0 * t * u / n
+            qx, qy, qz, qw = rx * k, ry * k, rz * k, (1.0 - tt) * u
+        else:
+            qx, qy, qz, qw = 0.5 * rx, 0.5 * ry, 0.5 * rz, 1.0
         p = self._prev_q
-        if p is not None and qx * p[0] + qy * p[1] + qz * p[2] + qw * p[3] < 0.0:  # same hemisphere as before
-            qx, qy, qz, qw = -qx, -qy, -qz, -qw
+        if p is not None:
+            px, py, pz, pw = p
+            if qx * px + qy * py + qz * pz + qw * pw < 0.0:  # same hemisphere as before
+                qx, qy, qz, qw = -qx, -qy, -qz, -qw
         self._prev_q = (qx, qy, qz, qw)
         if self.ft is None:
             a = np.array([x, y, z, qx, qy, qz, qw, *speed, *r.getActualTCPForce()])
@@ -430,10 +474,13 @@ class UrArm(Arm):
         pose = [*np.asarray(pos, dtype=float).tolist(), *qt.to_rotvec(np.asarray(quat, dtype=float)).tolist()]
 
         def ask() -> tuple[bool, bool]:  # under the command lock: the keeper's kick would break the hand-shake
-            with self._lock:
+            got = self._take()
+            try:
                 self._sends += 1  # the request is an RTDE input package: it feeds the script's watchdog
                 ok = bool(c.isPoseWithinSafetyLimits(pose))
                 return ok, ok or bool(c.isProgramRunning())  # ur_rtde answers False when the script stopped
+            finally:
+                self._give(got)
 
         # ur_rtde can wait for the script's answer without a timeout: bound it, or a dead script hangs the run
         done, result = call_with_timeout(ask, timeout=self.config.call_timeout_s)
@@ -448,16 +495,22 @@ class UrArm(Arm):
     def teach_mode(self, enabled: bool) -> None:
         c = self._need_control()
         if enabled:
-            with self._lock:
+            got = self._take()
+            try:
                 ok = c.teachMode()
                 self._sends += 1
+            finally:
+                self._give(got)
             if not ok:
                 raise self._refused("teachMode", hint="clear protective stops on the pendant")
             self._mode = "teach"
         elif self._mode == "teach":
-            with self._lock:
+            got = self._take()
+            try:
                 c.endTeachMode()
                 self._sends += 1
+            finally:
+                self._give(got)
             self._mode = "idle"
 
     def servo_pose(self, pos: np.ndarray, quat: np.ndarray) -> None:
@@ -471,13 +524,14 @@ class UrArm(Arm):
         c = self._rtde_c
         if c is None:
             raise DeviceError("UR arm was opened without the control interface (receive only)")
-        dt, vmax, vmax2, dvmax, dvmax2, max_ang, cos_half, lookahead, gain = self._limits
+        dt, inv_dt, vmax, vmax2, dvmax, dvmax2, max_ang, cos_half, lookahead, gain = self._limits
         x, y, z = pos.tolist() if type(pos) is _ND else (float(v) for v in pos)
         qx, qy, qz, qw = quat.tolist() if type(quat) is _ND else (float(v) for v in quat)
         n = _sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        if not (n > 1e-12 and _isfinite(x + y + z + n)):  # NaN fails both comparisons
+        if not (n > 1e-12 and -_INF < x + y + z + n < _INF):  # NaN fails every comparison
             raise SafetyStop(f"UR controller {self.host}: servoL target refused (not finite, or a zero quaternion)")
-        qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
+        n = 1.0 / n
+        qx, qy, qz, qw = qx * n, qy * n, qz * n, qw * n
         mode = self._mode
         if mode == "servo":
             cx, cy, cz, cvx, cvy, cvz, px, py, pz, pw = self._cmd
@@ -486,7 +540,7 @@ class UrArm(Arm):
                 self.teach_mode(False)
             st = self._last_state if self._last_state is not None else self.state()
             (cx, cy, cz), (px, py, pz, pw), cvx, cvy, cvz = st.pos.tolist(), st.quat.tolist(), 0.0, 0.0, 0.0
-        vx, vy, vz = (x - cx) / dt, (y - cy) / dt, (z - cz) / dt
+        vx, vy, vz = (x - cx) * inv_dt, (y - cy) * inv_dt, (z - cz) * inv_dt
         clamped = False
         sp2 = vx * vx + vy * vy + vz * vz
         if sp2 > vmax2:  # |v| > max_tcp_speed
@@ -520,14 +574,25 @@ class UrArm(Arm):
         if clamped:
             self.clamped += 1
         self._cmd = (x, y, z, vx, vy, vz, qx, qy, qz, qw)
-        self._mode = "servo"
+        if mode != "servo":
+            self._mode = "servo"
         if qw < 0.0:  # quaternion.to_rotvec, in floats
             qx, qy, qz, qw = -qx, -qy, -qz, -qw
         nv = _sqrt(qx * qx + qy * qy + qz * qz)
-        k = 2.0 * _atan2(nv, min(qw, 1.0)) / nv if nv > 1e-12 else 2.0
-        with self._lock:
-            ok = c.servoL([x, y, z, qx * k, qy * k, qz * k], 0.0, 0.0, dt, lookahead, gain)
-            self._sends += 1
+        k = 2.0 * _atan2(nv, qw) / nv if nv > 1e-12 else 2.0
+        pose = [x, y, z, qx * k, qy * k, qz * k]
+        try:  # no lock per period: the keeper and the stop path wait while _busy (_take)
+            self._busy = True
+            if self._held:  # one of them is on the interface: wait for it under the lock
+                self._busy = False
+                with self._lock:
+                    ok = c.servoL(pose, 0.0, 0.0, dt, lookahead, gain)
+                    self._sends += 1
+            else:
+                ok = c.servoL(pose, 0.0, 0.0, dt, lookahead, gain)
+                self._sends += 1
+        finally:
+            self._busy = False
         if not ok:
             raise self._refused("servoL", hint="check the pendant for a protective stop")
 
@@ -546,9 +611,12 @@ class UrArm(Arm):
             ang, self.clamped = ang * (cfg.safety.max_tcp_ang_speed / m), self.clamped + 1
         self._mode = "speed"
         self._cmd = None
-        with self._lock:
+        got = self._take()
+        try:
             ok = c.speedL([*lin.tolist(), *ang.tolist()], cfg.safety.max_tcp_accel, 0.0)
             self._sends += 1
+        finally:
+            self._give(got)
         if not ok:
             raise self._refused("speedL")
 
@@ -559,9 +627,12 @@ class UrArm(Arm):
             time.sleep(self._period)
             return
         if self._sends == self._sends_seen:
-            with self._lock:
+            got = self._take()
+            try:
                 c.kickWatchdog()
                 self._sends += 1
+            finally:
+                self._give(got)
         self._sends_seen = self._sends
         c.waitPeriod(self._cycle)
         r = self._rtde_r
@@ -574,12 +645,11 @@ class UrArm(Arm):
         without it: a call abandoned on a dead controller (still holding the lock) must not keep
         ``stopScript`` from being sent."""
         def locked(*a: Any) -> Any:
-            got = self._lock.acquire(timeout=0.05)
+            got = self._take(timeout=0.05)
             try:
                 return fn(*a)
             finally:
-                if got:
-                    self._lock.release()
+                self._give(got)
 
         done, result = call_with_timeout(locked, *args, timeout=self.config.call_timeout_s)
         if not done:
