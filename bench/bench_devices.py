@@ -12,7 +12,12 @@
      raw ur_rtde             getTimestamp + getActualTCPPose/Speed/Force + servoL, no checks
      floor                   raw + one ArmState of numpy arrays from those values (one np.array, its
                              slices), no rotation, no checks: what any driver returning ArmState pays
-   i.e. what the adapter adds on top of the library. Numbers, never assertions.
+     raw + kickWatchdog      raw and one kickWatchdog: what a period would cost if it kicked the script's
+                             watchdog (hrc's servo periods do not: each servoL feeds it; wait_period
+                             kicks only in a period without a command, e.g. teach mode)
+     hrc + healthy()         the hrc row and UrArm.healthy(), which the control loop also calls each
+                             period (isConnected, safety mode, runtime state, staleness)
+   i.e. what the adapter adds on top of the library; the ratios are to raw. Numbers, never assertions.
 4. UR fault matrix (``--faults``): `hrc replay --driver ur` against the fake (e-Series, 500 Hz), ended by
    SIGINT / SIGTERM / SIGHUP / two Ctrl+C's / Ctrl+C at start-up / SIGKILL / a frozen controller / a
    full disk: what the controller received and how soon (host CLOCK_MONOTONIC, shared with the fake).
@@ -154,31 +159,42 @@ def bench_ur(periods: int = 400, version: str = "3.15.7.106331", rt_priority: in
         try:
             arm = UrArm(UrConfig(host=fake.host, stale_after_s=1.0, watchdog_hz=2.0, realtime_priority=rt_priority))
             arm.start()
-            ours, raw, floor = [], [], []
             try:
                 st = arm.state()
                 r, c, cfg = arm._rtde_r, arm._rtde_c, arm.config
-                for k in range(3 * periods):
-                    target = st.pos + np.array([1e-5 * (k // 3), 0, 0])
+
+                times: list[list[int]] = [[], [], [], [], []]  # hrc, raw, floor, raw + kick, hrc + healthy
+                for k in range(5 * periods):
+                    target = st.pos + np.array([1e-5 * (k // 5), 0, 0])
                     t0 = time.perf_counter_ns()
-                    if k % 3 == 0:
+                    if k % 5 == 0:
                         arm.state()
                         arm.servo_pose(target, st.quat)
-                        ours.append(time.perf_counter_ns() - t0)
-                    elif k % 3 == 1:
+                    elif k % 5 == 1:
                         r.getTimestamp()
                         p = r.getActualTCPPose()
                         r.getActualTCPSpeed()
                         r.getActualTCPForce()
                         c.servoL([*target.tolist(), *p[3:]], 0.0, 0.0, arm.period, cfg.lookahead_time, cfg.gain)
-                        raw.append(time.perf_counter_ns() - t0)
-                    else:
+                    elif k % 5 == 2:
                         ts = r.getTimestamp()
                         p = r.getActualTCPPose()
                         a = np.array([p[0], p[1], p[2], 0.0, 0.0, 0.0, 1.0, *r.getActualTCPSpeed(), *r.getActualTCPForce()])
                         tuple.__new__(ArmState, (ts, a[0:3], a[3:7], a[7:10], a[10:13], a[13:19]))
                         c.servoL([*target.tolist(), *p[3:]], 0.0, 0.0, arm.period, cfg.lookahead_time, cfg.gain)
-                        floor.append(time.perf_counter_ns() - t0)
+                    elif k % 5 == 3:
+                        r.getTimestamp()
+                        p = r.getActualTCPPose()
+                        r.getActualTCPSpeed()
+                        r.getActualTCPForce()
+                        c.servoL([*target.tolist(), *p[3:]], 0.0, 0.0, arm.period, cfg.lookahead_time, cfg.gain)
+                        c.kickWatchdog()
+                    else:
+                        arm.state()
+                        arm.healthy(None)
+                        arm.servo_pose(target, st.quat)
+                    dt = time.perf_counter_ns() - t0
+                    times[k % 5].append(dt)
                     arm.wait_period()
                 rt = arm._sched is not None
             finally:
@@ -187,11 +203,13 @@ def bench_ur(periods: int = 400, version: str = "3.15.7.106331", rt_priority: in
             fake.stop()
     print(f"\nUR control period against the fake controller ({periods} periods each, in turn, "
           f"{1 / arm.period:.0f} Hz, SCHED_FIFO {'on' if rt else 'off'}), µs:")
-    a_ours, a_raw, a_floor = np.array(ours) / 1e3, np.array(raw) / 1e3, np.array(floor) / 1e3
+    a_ours, a_raw, a_floor, a_kick, a_healthy = (np.array(t) / 1e3 for t in times)
     for name, a in (("hrc UrArm state+servo_pose", a_ours), ("raw ur_rtde getters+servoL", a_raw),
-                    ("floor raw + ArmState arrays", a_floor)):
+                    ("floor raw + ArmState arrays", a_floor), ("raw + kickWatchdog", a_kick),
+                    ("hrc + healthy()", a_healthy)):
         print(f"{name:30s} p50 {np.percentile(a, 50):8.1f}  p99 {np.percentile(a, 99):8.1f}  max {a.max():8.1f}")
-    for name, a in (("ratio hrc / raw", a_ours), ("ratio floor / raw", a_floor)):
+    for name, a in (("ratio hrc / raw", a_ours), ("ratio floor / raw", a_floor), ("ratio raw+kick / raw", a_kick),
+                    ("ratio hrc+healthy / raw", a_healthy)):
         print(f"{name:30s} p50 {np.percentile(a, 50) / np.percentile(a_raw, 50):8.2f}  "
               f"p99 {np.percentile(a, 99) / np.percentile(a_raw, 99):8.2f}")
 

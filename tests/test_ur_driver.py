@@ -369,3 +369,60 @@ def test_realtime_scheduling_is_asked_for_and_restored_or_warned_once(monkeypatc
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no real-time scheduling" in err and "Operation not permitted" in err
     assert ur.request_realtime(0) is None  # 0: not asked
+
+
+class _OneCallerControl:
+    """A control interface stand-in that counts calls made while another is in flight (ur_rtde releases
+    the GIL in its calls; the sleep here does too)."""
+
+    def __init__(self) -> None:
+        self.inside, self.overlaps, self.servos, self.kicks = False, 0, 0, 0
+
+    def _enter(self) -> None:
+        self.overlaps += self.inside
+        self.inside = True
+        time.sleep(0.0002)
+        self.inside = False
+
+    def servoL(self, *args) -> bool:
+        self._enter()
+        self.servos += 1
+        return True
+
+    def kickWatchdog(self) -> bool:
+        self._enter()
+        self.kicks += 1
+        return True
+
+
+@pytest.mark.parametrize("take_lock_only", [False, True], ids=["take", "lock-only"])
+def test_servol_without_the_lock_never_overlaps_the_keepers_kick(take_lock_only, monkeypatch):
+    """servo_pose takes no lock per period; the watchdog keeper (here at 500 Hz, kicking in each pause)
+    must still never call the interface while a servoL is in flight. The lock-only variant (the keeper
+    ignoring servo_pose's flag) shows that the check can fail."""
+    import threading
+
+    from hrc_cli.drivers.base import ArmState
+    from hrc_cli.drivers.ur import UrConfig
+
+    arm = UrArm(UrConfig(host="127.0.0.1", watchdog_hz=500.0))
+    if take_lock_only:
+        monkeypatch.setattr(arm, "_take", lambda timeout=-1.0: arm._lock.acquire())
+    c = arm._rtde_c = _OneCallerControl()
+    arm._last_state = ArmState(0.0, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3), np.zeros(3), np.zeros(6))
+    arm._keeper = threading.Thread(target=arm._keep, daemon=True)
+    arm._keeper.start()
+    rng = np.random.default_rng(0)
+    try:
+        for k in range(600):
+            arm.servo_pose(np.array([1e-5 * k, 0.0, 0.0]), np.array([0.0, 0.0, 0.0, 1.0]))
+            if k % 3 == 0:
+                time.sleep(rng.uniform(0.0, 0.002))  # a pause: the keeper kicks
+    finally:
+        arm._keeper_stop.set()
+        arm._keeper.join(1.0)
+    assert c.servos == 600 and c.kicks > 0
+    if take_lock_only:
+        assert c.overlaps > 0
+    else:
+        assert c.overlaps == 0
