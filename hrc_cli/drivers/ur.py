@@ -519,8 +519,9 @@ class UrArm(Arm):
         ``servoL(pose, 0, 0, period, lookahead, gain)`` with the clamped pose.
 
         One method on Python floats, the limits derived once (``_set_period``) and compared on squares
-        and on the rotation's cosine, so that a sqrt/sin runs only where a clamp acts: each Python
-        call and C call costs µs from the cold caches after a period's wait (bench_devices.py)."""
+        and on the rotation's cosine, so that a sqrt/sin runs only where a clamp acts, and no lock per
+        period (two flags, see :meth:`_take`): each Python call and C call costs µs from the cold
+        caches after a period's wait (bench_devices.py)."""
         c = self._rtde_c
         if c is None:
             raise DeviceError("UR arm was opened without the control interface (receive only)")
@@ -553,7 +554,8 @@ class UrArm(Arm):
             k = dvmax / _sqrt(dv2)
             vx, vy, vz = cvx + dx * k, cvy + dy * k, cvz + dz * k
             clamped = True
-        x, y, z = cx + vx * dt, cy + vy * dt, cz + vz * dt
+        if clamped:  # the position the clamped velocity reaches (else the target as given)
+            x, y, z = cx + vx * dt, cy + vy * dt, cz + vz * dt
         # the rotation d = q * conj(p) from the last commanded orientation p: |dw| = cos(angle / 2) (unit
         # quaternions), so the angle exceeds max_ang where |dw| < cos(max_ang / 2) (qt.rotvec_between)
         dw = qw * pw + qx * px + qy * py + qz * pz
