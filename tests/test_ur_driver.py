@@ -426,3 +426,39 @@ def test_servol_without_the_lock_never_overlaps_the_keepers_kick(take_lock_only,
         assert c.overlaps > 0
     else:
         assert c.overlaps == 0
+
+
+def test_state_quaternion_matches_the_quaternion_module_over_all_angles():
+    """state() maps the rotation vector with one tan(n/4); it must agree with quaternion.from_rotvec
+    (up to the sign kept for hemisphere continuity) from zero to beyond a full turn."""
+    from hrc_cli.drivers.ur import UrConfig
+
+    rng = np.random.default_rng(1)
+    axes = rng.normal(size=(400, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([[0.0, 1e-13, 1e-6, np.pi - 1e-9, np.pi, 2 * np.pi], rng.uniform(0.0, 7.0, 394)])
+    rotvecs = axes * angles[:, None]
+
+    class Receive:
+        k = 0
+
+        def getTimestamp(self) -> float:
+            return float(self.k + 1)
+
+        def getActualTCPPose(self) -> list[float]:
+            return [0.1, 0.2, 0.3, *rotvecs[self.k].tolist()]
+
+        def getActualTCPSpeed(self) -> list[float]:
+            return [0.0] * 6
+
+        def getActualTCPForce(self) -> list[float]:
+            return [0.0] * 6
+
+    arm = UrArm(UrConfig(host="127.0.0.1"))
+    r = arm._rtde_r = Receive()
+    for k in range(len(rotvecs)):
+        r.k = k
+        arm._prev_q = None
+        q = arm.state().quat
+        ref = qt.from_rotvec(rotvecs[k])
+        assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12, (k, angles[k], q, ref)
