@@ -76,6 +76,8 @@ _new_state = tuple.__new__
 # the per-period path's functions as module globals (one lookup each, bench_devices.py)
 _ND, _sqrt, _tan, _sin, _cos, _atan2, _INF = np.ndarray, math.sqrt, math.tan, math.sin, math.cos, math.atan2, math.inf
 _monotonic = time.monotonic
+#: a free-threaded Python: servo_pose's lock-free hand-shake with _take needs the GIL, so it is not used
+_NO_GIL = not getattr(sys, "_is_gil_enabled", lambda: True)()
 UR_JOINT_NAMES = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
                   "wrist_3_joint")
 
@@ -154,7 +156,8 @@ class UrArm(Arm):
         self._prev_q: tuple[float, float, float, float] | None = None
         self._cmd: tuple[float, ...] | None = None  # last servoL target: x, y, z, vx, vy, vz, qx, qy, qz, qw
         self._lock = threading.Lock()  # one caller of the control interface at a time (the loop or the keeper)
-        self._held = False             # a caller other than servo_pose's servoL holds _lock (_take)
+        self._held = _NO_GIL           # a caller other than servo_pose's servoL holds _lock (_take); always
+                                       # on a free-threaded Python: servo_pose then takes the lock
         self._busy = False             # servo_pose's servoL is in flight without _lock (_take waits for it)
         self._sends = 0                # RTDE input packages sent (each one updates the script's watchdog)
         self._sends_seen = 0           # ... as counted at the last wait_period
@@ -328,7 +331,7 @@ class UrArm(Arm):
     def _give(self, got: bool) -> None:
         """Release what :meth:`_take` got."""
         if got:
-            self._held = False
+            self._held = _NO_GIL
             self._lock.release()
 
     def _first_state_wait(self) -> None:
