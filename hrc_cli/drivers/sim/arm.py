@@ -147,6 +147,7 @@ class SimArm(Arm):
         self._hpos = np.zeros(3)
         self._hmat = np.zeros(9)
         self._tpos = np.zeros(3)  # persistent view of the TCP site's position (set in start)
+        self._ctrl = np.zeros(0)  # persistent view of d.ctrl (set in start)
         self._vel6 = np.zeros(6)
         self._op_seen: object = None
         self._op_fast: Any = None
@@ -225,6 +226,7 @@ class SimArm(Arm):
         self._hpos = d.site_xpos[self.handle_site]
         self._hmat = d.site_xmat[self.handle_site]
         self._tpos = d.site_xpos[self.tcp_site]
+        self._ctrl = d.ctrl  # persistent view (the servo ramp writes it every substep)
         self._step = 0
         self._state = None
         self.servo.start(d)
@@ -324,7 +326,7 @@ class SimArm(Arm):
         for k in range(1, self.n_sub):
             mujoco.mj_step1(m, d)
             if ramp is not None:
-                d.ctrl[:] = ramp[k]
+                self._ctrl[:] = ramp[k]
             mujoco.mj_step2(m, d)
         if self._fault is None:
             self._applied[:] = self._xfrc_h

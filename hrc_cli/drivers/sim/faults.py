@@ -32,12 +32,15 @@ class FaultMonitor:
         self.max_joint_speed = max_joint_speed
         self._checks = 0
         self._saturated_steps = 0
+        self._d: mujoco.MjData | None = None  # the data whose views below check reads
+        self._views: tuple = ()
 
     def check(self, d: mujoco.MjData) -> str | None:
         """The fault after this period's physics, or None; scalar arithmetic, once per period."""
-        qv = d.qvel.tolist()
-        q = d.qpos.tolist()
-        af = d.actuator_force.tolist()
+        if d is not self._d:  # persistent views of d's arrays (a property read costs as much as the tolist)
+            self._d, self._views = d, (d.qvel, d.qpos, d.actuator_force)
+        qv_, q_, af_ = self._views
+        qv, q, af = qv_.tolist(), q_.tolist(), af_.tolist()
         if not (math.isfinite(sum(qv)) and math.isfinite(sum(q))):
             return "physics diverged (NaN in the joint state)"
         vmax = self.max_joint_speed

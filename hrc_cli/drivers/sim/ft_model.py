@@ -57,6 +57,9 @@ class FtModel:
         self._noise_rows: list[tuple[float, ...]] = []
         self._noise_i = 0
         self._offset = [0.0] * 6
+        self._d: mujoco.MjData | None = None  # the data whose views below measure reads
+        self._sensordata = np.zeros(0)
+        self._site_mat = np.zeros(9)
 
     def start(self, d: mujoco.MjData) -> None:
         """Draw the run's bias, then zero with ``zero_samples`` readings at the current pose."""
@@ -119,12 +122,14 @@ class FtModel:
             self._refill_noise()
         n = self._noise_rows[self._noise_i]
         self._noise_i += 1
+        if d is not self._d:  # persistent views of d's arrays (a property read costs as much as the tolist)
+            self._d, self._sensordata, self._site_mat = d, d.sensordata, d.site_xmat[self.ft_site]
         fa, ta = self._fa, self._ta
-        s = d.sensordata.tolist()
+        s = self._sensordata.tolist()
         o = self._offset
         fx, fy, fz = s[fa] + o[0] + n[0], s[fa + 1] + o[1] + n[1], s[fa + 2] + o[2] + n[2]
         tx, ty, tz = s[ta] + o[3] + n[3], s[ta + 1] + o[4] + n[4], s[ta + 2] + o[5] + n[5]
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = d.site_xmat[self.ft_site].tolist()
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._site_mat.tolist()
         px = r00 * fx + r01 * fy + r02 * fz
         py = r10 * fx + r11 * fy + r12 * fz
         pz = r20 * fx + r21 * fy + r22 * fz

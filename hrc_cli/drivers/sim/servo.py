@@ -78,6 +78,7 @@ class CartesianServo:
         self._pinv_age = 0
         self._pinv_every = max(1, int(_PINV_AGE / period + 1e-9))
         self._jac = np.zeros((6, m.nv))
+        self._jacp, self._jacr = self._jac[:3], self._jac[3:]  # views: mj_jacSite's outputs
         self._rhs = np.zeros((6, 2))
         self._rhs_flat = self._rhs.reshape(-1)  # a view: one assignment fills both columns
         dt = float(m.opt.timestep)
@@ -96,6 +97,8 @@ class CartesianServo:
         self.kp = np.zeros(nu)
         self.kv = np.zeros(nu)
         self._ff_gain_t: tuple[float, ...] = (0.0,) * nu
+        self._vd: mujoco.MjData | None = None  # the data of the views below (_bind)
+        self._qpos = self._qvel = self._ctrl = self._qfrc = np.zeros(0)
 
     # --- set up ---------------------------------------------------------------------------------
 
@@ -104,6 +107,7 @@ class CartesianServo:
         self.data = d
         self._tpos = d.site_xpos[self.tcp_site]
         self._tmat = d.site_xmat[self.tcp_site]
+        self._bind(d)
         self._tcp_q_step = -1
         m = self.model
         full = np.zeros((m.nv, m.nv))
@@ -142,6 +146,11 @@ class CartesianServo:
                 self.imp_k = arr
             else:
                 self.imp_d = arr
+
+    def _bind(self, d: mujoco.MjData) -> None:
+        """Persistent views of the arrays :meth:`control` reads and writes (a property read of
+        ``MjData`` builds a new view each time, as costly as the work on it)."""
+        self._vd, self._qpos, self._qvel, self._ctrl, self._qfrc = d, d.qpos, d.qvel, d.ctrl, d.qfrc_applied
 
     # --- the TCP --------------------------------------------------------------------------------
 
@@ -229,14 +238,16 @@ class CartesianServo:
         the targets of substeps ``0..n-1`` when they ramp within the period, else None."""
         m = self.model
         jac = self._jac
+        if d is not self._vd:
+            self._bind(d)
         if mode == TEACH:
-            mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.tcp_site)
-            v = jac.dot(d.qvel)  # ndarray.dot: half the call cost of @ on these tiny matrices
+            mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.tcp_site)
+            v = jac.dot(self._qvel)  # ndarray.dot: half the call cost of @ on these tiny matrices
             v *= self._teach_d
-            d.qfrc_applied[:] = -jac.T.dot(v)
+            self._qfrc[:] = -jac.T.dot(v)
             return None
         if mode == IMPEDANCE:
-            mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.tcp_site)
+            mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.tcp_site)
             err = self._imp_e
             err[:] = self._pose_error(step)
             if self._ff_pending:  # moving target: damp the velocity error, not the velocity
@@ -244,8 +255,8 @@ class CartesianServo:
                 self._imp_v[:3], self._imp_v[3:] = self._cmd_lin, self._cmd_ang
             else:
                 self._imp_v[:] = 0.0
-            w = self.imp_k * err - self.imp_d * (jac.dot(d.qvel) - self._imp_v)
-            d.qfrc_applied[:] = jac.T.dot(w)
+            w = self.imp_k * err - self.imp_d * (jac.dot(self._qvel) - self._imp_v)
+            self._qfrc[:] = jac.T.dot(w)
             return None
         per = self._period
         if mode == SERVO:
@@ -264,7 +275,7 @@ class CartesianServo:
         # The DLS pseudo-inverse J^T (J J^T + l^2 I)^-1 changes little in a few ms: refresh it
         # every ``_PINV_AGE`` seconds of simulated time (it only maps small errors and the feed-forward).
         if self._pinv_age <= 0:
-            mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.tcp_site)
+            mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.tcp_site)
             a = jac.dot(jac.T)
             a.flat[::7] += self._ik_damping**2
             _, x, info = dposv(a, jac)  # Cholesky solve (J J^T + l^2 I) X = J: X^T is the pseudo-inverse
@@ -282,12 +293,12 @@ class CartesianServo:
         out = []
         rate = []
         # (zips without strict=: the keyword costs a parse per call; qpos is longer only with a free body)
-        for (lo, hi), fg, (de, v), qj in zip(self._limits, self._ff_gain_t, sol, d.qpos.tolist()):  # noqa: B905
+        for (lo, hi), fg, (de, v), qj in zip(self._limits, self._ff_gain_t, sol, self._qpos.tolist()):  # noqa: B905
             t = qj + de
             t = lo if t < lo else hi if t > hi else t
             out.append(t + fg * v)
             rate.append(v)
-        d.ctrl[:] = out
+        self._ctrl[:] = out
         if any(rate):  # targets of substeps 1..n-1: base + rate * (k dt), as floats once per period
             return [out] + [[b + r * kdt for b, r in zip(out, rate)] for kdt in self._kdts]  # noqa: B905
         return None
