@@ -245,22 +245,20 @@ class SimArm(Arm):
 
     def state(self) -> ArmState:
         """The latest sample (cached within a period: calling it twice costs nothing)."""
-        d = self._need()
-        if self._state is not None and self._state_step == self._step:
+        d = self.data
+        if d is None:
+            d = self._need()  # raises
+        step = self._step
+        if self._state_step == step and self._state is not None:
             return self._state
         v6 = self._vel6
         mujoco.mj_objectVelocity(self.model, d, _SITE, self.tcp_site, v6, 0)
-        w, x, y, z = self._tcp_quat(self._step)
-        v = v6.tolist()
-        st = ArmState(
-            t=d.time,
-            pos=self._tpos.copy(),
-            quat=np.array((x, y, z, w)),
-            lin_vel=np.array(v[3:]),
-            ang_vel=np.array(v[:3]),
-            wrench=self._wrench.copy(),
-        )
-        self._state, self._state_step = st, self._step
+        w, x, y, z = self._tcp_quat(step)
+        wx, wy, wz, vx, vy, vz = v6.tolist()
+        # positional (t, pos, quat, lin_vel, ang_vel, wrench): keywords cost a parse per period
+        st = ArmState(d.time, self._tpos.copy(), np.array((x, y, z, w)), np.array((vx, vy, vz)), np.array((wx, wy, wz)),
+                      self._wrench.copy())
+        self._state, self._state_step = st, step
         return st
 
     def teach_mode(self, enabled: bool) -> None:

@@ -264,6 +264,8 @@ class PlannedOperator:
         self._sdot = np.gradient(plan.s, plan.dt).tolist()
         self._path = _flat(plan.path_pos)
         self._n = plan.s.size
+        # the plan's grid and extent as floats, read every period (Plan's properties recompute them)
+        self._dt, self._ds, self._length, self._duration = float(plan.dt), float(plan.ds), plan.length, plan.duration
         self._tau = 0.0
         self._rate = 1.0
         self._t_last: float | None = None
@@ -377,12 +379,10 @@ class PlannedOperator:
         if not self._anchored or self._t_last is None:
             return {}
         i, w = self._index()
-        plan = self.plan
-        assert plan is not None
         hp, _hv, qh, _wh = self._cur  # the intended pose of the last update (what the spring pulls to)
         hv, wh = self._cur_rate
         rate = self._rate
-        inv_len = 1.0 / max(plan.length, 1e-12)
+        inv_len = 1.0 / max(self._length, 1e-12)
         return {
             "pos": np.array(hp),
             "quat": np.array(qh),
@@ -393,7 +393,7 @@ class PlannedOperator:
             "robot_progress": self._progress_robot * inv_len,
             "clock": self._tau,
             "rate": rate,
-            "done": float(self._tau >= plan.duration),
+            "done": float(self._tau >= self._duration),
             "force": np.array(self._force),
             "torque": np.array(self._torque),
         }
@@ -439,8 +439,7 @@ class PlannedOperator:
         self._cur_rate = ((hv[0] * rate, hv[1] * rate, hv[2] * rate), (wh[0] * rate, wh[1] * rate, wh[2] * rate))
 
     def _index(self) -> tuple[int, float]:
-        assert self.plan is not None
-        f = self._tau / self.plan.dt
+        f = self._tau / self._dt
         i = int(f)
         if i >= self._n - 1:
             return self._n - 2, 1.0
@@ -477,13 +476,12 @@ class PlannedOperator:
         c0, c1, c2 = path[k - 3 : k] if j > 0 else (a0, a1, a2)
         tx, ty, tz = b0 - c0, b1 - c1, b2 - c2
         tn = math.sqrt(tx * tx + ty * ty + tz * tz)
-        assert self.plan is not None
-        ds = self.plan.ds
+        ds = self._ds
         if tn < 1e-12:
             return j * ds
         along = ((px - a0) * tx + (py - a1) * ty + (pz - a2) * tz) / tn
         along = max(-ds, min(ds, along))
-        return min(max(j * ds + along, 0.0), self.plan.length)
+        return min(max(j * ds + along, 0.0), self._length)
 
     def _advance_clock(self, t: float, dt: float, px: float, py: float, pz: float) -> None:
         p = self.p
