@@ -62,8 +62,7 @@ def _flat(a: Any) -> list[float]:
 
 
 _MSG_HEAD = struct.Struct("<BQHIQQ")  # Message record: opcode, length, channel, sequence, log, publish time
-_TIMES = struct.Struct("<QQ")  # log time, publish time (ns)
-_STAMP = struct.Struct("<4siI")  # CDR encapsulation, header stamp sec, nanosec
+_TIMES_STAMP = struct.Struct("<QQ4siI")  # log time, publish time (ns); CDR encapsulation, header stamp sec, nanosec
 #: topics a late subscriber must still get (``transient_local``, as tf2's static broadcaster and
 #: robot_state_publisher offer them); every other topic is ``volatile``
 LATCHED = frozenset({"/tf_static", "/robot_description"})
@@ -516,9 +515,10 @@ class FrameWriter:
             tps.append(tp)
             self._spec.append((topic, kind))
         self._tps = tps
-        # per topic: record head, sequence, then the frame's common bytes (log/publish time; encapsulation
-        # and stamp) packed once per frame, then the topic's constant bytes and its float64 values
-        self._struct = struct.Struct("<" + "".join(f"11sI16s12s{len(tp.blob)}s{tp.lay.k}d" for tp in tps))
+        # per topic: record head, sequence, then the frame's common bytes (log/publish time, encapsulation
+        # and stamp: adjacent, one field) packed once per frame, then the topic's constant bytes and its
+        # float64 values
+        self._struct = struct.Struct("<" + "".join(f"11sI28s{len(tp.blob)}s{tp.lay.k}d" for tp in tps))
         assert self._struct.size == sum(tp.struct.size for tp in tps)
         # the struct's arguments, constants in place; per topic its slots: (topic, index of its sequence
         # number, first and end index of its floats, record offset in the frame)
@@ -527,8 +527,8 @@ class FrameWriter:
         off = 0
         for tp in tps:
             i = len(self._args)
-            self._args += [tp.head, 0, b"", b"", tp.blob] + [0.0] * tp.lay.k
-            self._slots.append((tp, i + 1, i + 5, i + 5 + tp.lay.k, off))
+            self._args += [tp.head, 0, b"", tp.blob] + [0.0] * tp.lay.k
+            self._slots.append((tp, i + 1, i + 4, i + 4 + tp.lay.k, off))
             off += tp.struct.size
         self.topics = [topic for topic, _ in self._spec]
         # the live sink's (publish, first, end byte of the CDR payload in the frame) per topic it streams
@@ -559,14 +559,13 @@ class FrameWriter:
             if ns < rec._off_ns:
                 raise ValueError("negative time")
             sec, nsec = divmod(ns, _NS)
-            times, stamp = _TIMES.pack(ns, ns), _STAMP.pack(_ENCAP, sec, nsec)
+            times_stamp = _TIMES_STAMP.pack(ns, ns, _ENCAP, sec, nsec)
             # (zip without strict=: the lengths are checked above, and the keyword costs a parse per call)
             for (tp, i, j, e, _), v in zip(slots, values):  # noqa: B905
                 if len(v) != e - j:
                     raise ValueError(f"{tp.lay.schema}: expected {e - j} values, got {len(v)}")
                 args[i] = tp.seq
-                args[i + 1] = times
-                args[i + 2] = stamp
+                args[i + 1] = times_stamp
                 args[j:e] = v
             packed = self._struct.pack(*args)
         except (struct.error, ValueError, OverflowError, TypeError):

@@ -152,6 +152,7 @@ class SimArm(Arm):
         self._op_seen: object = None
         self._op_fast: Any = None
         self._op_turns = True
+        self._op_null = True
         self._wall0 = 0.0
         self._t0 = 0.0
         self._lag = 0.0
@@ -347,8 +348,9 @@ class SimArm(Arm):
             self._op_seen = op
             self._op_fast = _fast_wrench(op)
             self._op_turns = self._op_fast is None or getattr(op, "uses_orientation", True)
+            self._op_null = isinstance(op, NullOperator)
             self._xfrc_h[:] = 0.0
-        if isinstance(op, NullOperator):
+        if self._op_null:
             return
         m, d = self.model, self.data
         fast = self._op_fast
