@@ -291,14 +291,18 @@ class ControlLoop:
                 state = arm.state()
                 if self.payload is not None:
                     state = state._replace(wrench=self.payload.compensate(state.wrench, state.quat))
-                reason = arm.healthy(None) or self.watchdog.check(state, self.periods)
-                ctx = StepContext(self, self.periods, state)
                 t = float(state.t)
+                reason = arm.healthy(None)
+                if reason is None:  # the state as float lists, once: the watchdog's checks, tracking, recording
+                    flat = (_flat(state.pos), _flat(state.quat), _flat(state.lin_vel), _flat(state.ang_vel),
+                            _flat(state.wrench))
+                    reason = self.watchdog.check_floats(t, *flat, self.periods)
+                ctx = StepContext(self, self.periods, state)
                 if res.samples == 0:
                     res.t_start = t
                 if reason is None and self.mode == "servo" and self._last_cmd is not None:
                     lx, ly, lz = _flat(self._last_cmd)
-                    sx, sy, sz = _flat(state.pos)
+                    sx, sy, sz = flat[0]
                     err = math.sqrt((lx - sx) ** 2 + (ly - sy) ** 2 + (lz - sz) ** 2)
                     res.errors.append(err)
                     ctx.extra["tracking_error"] = err
@@ -320,7 +324,7 @@ class ControlLoop:
                     except DeviceError as exc:  # a refused command ends the run like any fault; the arm says why
                         raise CommandFault(arm.healthy(None) or str(exc)) from None
                 if rec is not None:
-                    self._record(ctx, gt)
+                    self._record(ctx, gt, flat)
                 for hook in self.after_step:
                     hook(ctx)
                 res.samples += 1
@@ -379,12 +383,14 @@ class ControlLoop:
         ctx.command_pos, ctx.command_quat = pos, quat
         self.arm.servo_pose(pos, quat)
 
-    def _record(self, ctx: StepContext, gt: dict[str, Any] | None) -> None:
+    def _record(self, ctx: StepContext, gt: dict[str, Any] | None, flat: tuple[list[float], ...]) -> None:
         """This period's topics as one frame (``RecordingWriter.frame``: same bytes as one call per
-        topic, in this order): pose, twist, wrench, reference, /control/state, [timing], ground truth."""
+        topic, in this order): pose, twist, wrench, reference, /control/state, [timing], ground truth.
+        ``flat``: the state's pos, quat, lin_vel, ang_vel, wrench as float lists."""
         rec, s = self.recorder, ctx.state
         ref = ctx.reference
-        groups = [_cat(s.pos, s.quat), _cat(s.lin_vel, s.ang_vel), _flat(s.wrench)]
+        pos, quat, lin, ang, wrench = flat
+        groups = [pos + quat, lin + ang, wrench]
         if ref is not None:
             groups.append(_cat(ref.pos, ref.quat))
         groups.append((

@@ -52,13 +52,18 @@ class Watchdog:
         self._wrench_periods = max(limits.stale_periods, math.ceil(limits.wrench_stale_s / period - 1e-9))
 
     def check(self, state: ArmState, periods_done: int) -> str | None:
+        return self.check_floats(float(state.t), state.pos.tolist(), state.quat.tolist(), state.lin_vel.tolist(),
+                                 state.ang_vel.tolist(), state.wrench.tolist(), periods_done)
+
+    def check_floats(self, t: float, pos: list[float], quat: list[float], lin_vel: list[float], ang_vel: list[float],
+                     w: list[float], periods_done: int) -> str | None:
+        """:meth:`check` on the state's fields as float lists (the loop converts them once a period,
+        for this check and the recording); ``w`` is kept, to compare with the next one."""
         lim = self.limits
-        w = state.wrench.tolist()
-        t = float(state.t)
         # NaN and +-inf propagate through a sum (no overflow at these scales): one check per group
-        if not math.isfinite(sum(state.pos.tolist()) + sum(state.quat.tolist()) + sum(w) + t):
+        if not math.isfinite(sum(pos) + sum(quat) + sum(w) + t):
             return "invalid state: NaN or infinite value in pose, twist or wrench"
-        if not math.isfinite(sum(state.lin_vel.tolist()) + sum(state.ang_vel.tolist())):
+        if not math.isfinite(sum(lin_vel) + sum(ang_vel)):
             return "invalid state: NaN or infinite value in the twist"
         if self._t0 is None:
             self._t0 = t
