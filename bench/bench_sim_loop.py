@@ -18,6 +18,7 @@ the physics (mean). Target (issue 3): >= 20x for teach and replay. Numbers, neve
 ``--baseline-src DIR`` runs the same rows, in the same run, on another source tree (a directory with an
 ``hrc_cli`` package, e.g. ``git worktree add /tmp/before REV``), alternating baseline and current
 repeat by repeat so both see the same machine state, and prints both tables (before / after).
+Under each table, every repeat's wall real-time factor (the spread a shared host gives).
 
 Usage: python bench/bench_sim_loop.py [--repeats 3] [--baseline-src DIR] [--json]
 """
@@ -156,6 +157,9 @@ def table(rows: dict[str, list[Row]], title: str) -> None:
         p99 = float(np.median([s["p99_us"] for s in st])) if st else float("nan")
         rms = float(np.median([v[3] for v in vals])) * 1e3
         print(f"{name:46s} {wall:12.1f} {cpu:12.1f} {per:12.1f} {p50:14.1f} {p99:14.1f} {rms:15.3f}")
+    print("every repeat, RTF wall (x), in run order:")
+    for name, vals in rows.items():
+        print(f"  {name:44s} " + " ".join(f"{v[0]:.1f}" for v in vals))
 
 
 def _subprocess_rows(src: str | None, repeats: int) -> dict[str, list[Row]]:
