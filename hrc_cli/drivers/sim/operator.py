@@ -267,6 +267,7 @@ class PlannedOperator:
         # the plan's grid and extent as floats, read every period (Plan's properties recompute them)
         self._dt, self._ds, self._length, self._duration = float(plan.dt), float(plan.ds), plan.length, plan.duration
         self._tau = 0.0
+        self._iw = (0, 0.0)  # _index() at the last _intend
         self._rate = 1.0
         self._t_last: float | None = None
         self._cur_rate = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # intended velocities times the clock rate
@@ -378,7 +379,7 @@ class PlannedOperator:
         """
         if not self._anchored or self._t_last is None:
             return {}
-        i, w = self._index()
+        i, w = self._iw  # the clock's table index of the last update (the clock moves only there)
         hp, _hv, qh, _wh = self._cur  # the intended pose of the last update (what the spring pulls to)
         hv, wh = self._cur_rate
         rate = self._rate
@@ -421,7 +422,7 @@ class PlannedOperator:
     def _intend(self) -> None:
         """The intended pose of the current clock (linear interpolation of the plan's 1 ms table; the
         quaternion normalized), and its velocities times the clock rate."""
-        i, w = self._index()
+        self._iw = i, w = self._index()
         tab = self._tab
         k = 3 * i
         a0, a1, a2, b0, b1, b2 = tab["p"][k : k + 6]
