@@ -79,6 +79,7 @@ class CartesianServo:
         self._pinv_every = max(1, int(_PINV_AGE / period + 1e-9))
         self._jac = np.zeros((6, m.nv))
         self._jacp, self._jacr = self._jac[:3], self._jac[3:]  # views: mj_jacSite's outputs
+        self._jacT = self._jac.T  # a view too (making it costs as much as the product)
         self._rhs = np.zeros((6, 2))
         self._rhs_flat = self._rhs.reshape(-1)  # a view: one assignment fills both columns
         dt = float(m.opt.timestep)
@@ -244,7 +245,7 @@ class CartesianServo:
             mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.tcp_site)
             v = jac.dot(self._qvel)  # ndarray.dot: half the call cost of @ on these tiny matrices
             v *= self._teach_d
-            self._qfrc[:] = -jac.T.dot(v)
+            np.negative(self._jacT.dot(v), self._qfrc)  # qfrc_applied = -J^T v
             return None
         if mode == IMPEDANCE:
             mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.tcp_site)
@@ -256,7 +257,7 @@ class CartesianServo:
             else:
                 self._imp_v[:] = 0.0
             w = self.imp_k * err - self.imp_d * (jac.dot(self._qvel) - self._imp_v)
-            self._qfrc[:] = jac.T.dot(w)
+            self._qfrc[:] = self._jacT.dot(w)
             return None
         per = self._period
         if mode == SERVO:
@@ -276,7 +277,7 @@ class CartesianServo:
         # every ``_PINV_AGE`` seconds of simulated time (it only maps small errors and the feed-forward).
         if self._pinv_age <= 0:
             mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.tcp_site)
-            a = jac.dot(jac.T)
+            a = jac.dot(self._jacT)
             a.flat[::7] += self._ik_damping**2
             _, x, info = dposv(a, jac)  # Cholesky solve (J J^T + l^2 I) X = J: X^T is the pseudo-inverse
             self._pinv = x.T if info == 0 else np.linalg.pinv(jac)  # singular only without damping
