@@ -147,10 +147,12 @@ class SimArm(Arm):
         self._hpos = np.zeros(3)
         self._hmat = np.zeros(9)
         self._tpos = np.zeros(3)  # persistent view of the TCP site's position (set in start)
+        self._ctrl = np.zeros(0)  # persistent view of d.ctrl (set in start)
         self._vel6 = np.zeros(6)
         self._op_seen: object = None
         self._op_fast: Any = None
         self._op_turns = True
+        self._op_null = True
         self._wall0 = 0.0
         self._t0 = 0.0
         self._lag = 0.0
@@ -225,6 +227,7 @@ class SimArm(Arm):
         self._hpos = d.site_xpos[self.handle_site]
         self._hmat = d.site_xmat[self.handle_site]
         self._tpos = d.site_xpos[self.tcp_site]
+        self._ctrl = d.ctrl  # persistent view (the servo ramp writes it every substep)
         self._step = 0
         self._state = None
         self.servo.start(d)
@@ -243,22 +246,20 @@ class SimArm(Arm):
 
     def state(self) -> ArmState:
         """The latest sample (cached within a period: calling it twice costs nothing)."""
-        d = self._need()
-        if self._state is not None and self._state_step == self._step:
+        d = self.data
+        if d is None:
+            d = self._need()  # raises
+        step = self._step
+        if self._state_step == step and self._state is not None:
             return self._state
         v6 = self._vel6
         mujoco.mj_objectVelocity(self.model, d, _SITE, self.tcp_site, v6, 0)
-        w, x, y, z = self._tcp_quat(self._step)
-        v = v6.tolist()
-        st = ArmState(
-            t=d.time,
-            pos=self._tpos.copy(),
-            quat=np.array((x, y, z, w)),
-            lin_vel=np.array(v[3:]),
-            ang_vel=np.array(v[:3]),
-            wrench=self._wrench.copy(),
-        )
-        self._state, self._state_step = st, self._step
+        w, x, y, z = self._tcp_quat(step)
+        wx, wy, wz, vx, vy, vz = v6.tolist()
+        # positional (t, pos, quat, lin_vel, ang_vel, wrench): keywords cost a parse per period
+        st = ArmState(d.time, self._tpos.copy(), np.array((x, y, z, w)), np.array((vx, vy, vz)), np.array((wx, wy, wz)),
+                      self._wrench.copy())
+        self._state, self._state_step = st, step
         return st
 
     def teach_mode(self, enabled: bool) -> None:
@@ -324,7 +325,7 @@ class SimArm(Arm):
         for k in range(1, self.n_sub):
             mujoco.mj_step1(m, d)
             if ramp is not None:
-                d.ctrl[:] = ramp[k]
+                self._ctrl[:] = ramp[k]
             mujoco.mj_step2(m, d)
         if self._fault is None:
             self._applied[:] = self._xfrc_h
@@ -347,8 +348,9 @@ class SimArm(Arm):
             self._op_seen = op
             self._op_fast = _fast_wrench(op)
             self._op_turns = self._op_fast is None or getattr(op, "uses_orientation", True)
+            self._op_null = isinstance(op, NullOperator)
             self._xfrc_h[:] = 0.0
-        if isinstance(op, NullOperator):
+        if self._op_null:
             return
         m, d = self.model, self.data
         fast = self._op_fast
