@@ -40,6 +40,7 @@ DECLARED_IN = (
     "hrc_cli.intent.kalman",
     "hrc_cli.intent.impulse",
     "hrc_cli.intent.pulse_level",
+    "hrc_cli.intent.pulse_template",
     "hrc_cli.intent.lstm.train",
     "hrc_cli.intent.lstm.handnet_train",
     "hrc_cli.control.payload",

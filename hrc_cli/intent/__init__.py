@@ -9,3 +9,4 @@ from hrc_cli.registry import Registry
 RULES: Registry[str] = Registry("intention rule")
 RULES.add("paper", "paper", help="Eq. 11 of seed 000 as written: the sign of the force impulse")
 RULES.add("level", "level", help="the speed level, one step per push / pull pulse (relaxation is not the opposite)")
+RULES.add("template", "template", help="the speed level, pulses read against a template of the person's pulse fitted to their first push")

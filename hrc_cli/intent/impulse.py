@@ -48,6 +48,7 @@ from hrc_cli.errors import DeviceError, InputError
 from hrc_cli.intent import RULES
 from hrc_cli.intent.kalman import KalmanParams, WrenchKalman
 from hrc_cli.intent.pulse_level import LevelRuleParams, PulseLevelRule
+from hrc_cli.intent.pulse_template import PulseTemplateRule, TemplateRuleParams
 
 ACCELERATE, CONSTANT, DECELERATE = 1, 0, -1
 NAMES = {ACCELERATE: "accelerate", CONSTANT: "constant", DECELERATE: "decelerate"}
@@ -70,7 +71,8 @@ class ImpulseParams(Settings, table="intent"):
 
     rule: str = setting("level", choices=RULES.names(),
                         help="paper: Eq. 11 as written; level: the speed level from push / pull pulses "
-                             "(hrc_cli.intent.pulse_level)")
+                             "(hrc_cli.intent.pulse_level); template: the same, read against a template of "
+                             "the person's pulse (hrc_cli.intent.pulse_template)")
     operation_speed: float = setting(0.25, unit="m/s", min=0.0, help="initiation ends when the TCP speed passes this (paper)")
     stop_speed: float = setting(0.005, unit="m/s", min=0.0, help="below this the arm is standing still")
     direction_speed: float = setting(0.01, unit="m/s", min=0.0, help="below this v/|v| is replaced by the path tangent")
@@ -83,6 +85,7 @@ class ImpulseParams(Settings, table="intent"):
     force_sign: float = setting(1.0, help="+1: the sensor reads the force the operator applies; -1: its reaction")
     kalman: KalmanParams = setting(kind="table", factory=KalmanParams, help="[intent.kalman]")
     level: LevelRuleParams = setting(kind="table", factory=LevelRuleParams, help="[intent.level]")
+    template: TemplateRuleParams = setting(kind="table", factory=TemplateRuleParams, help="[intent.template]")
 
     def check(self, section: Section) -> None:
         if self.force_sign not in (1.0, -1.0):
@@ -245,9 +248,9 @@ def classify_series(
     """Offline: run the streaming classifier over arrays (N,), (N, 6), (N, 3).
 
     ``direction`` (N, 3), optional: the path tangent per sample (used while the arm is slow). With
-    ``params.rule == "level"`` and a tangent, the intention is the level rule's
-    (:class:`~hrc_cli.intent.pulse_level.PulseLevelRule` on the force and impulse along the tangent,
-    as in the loop); otherwise Eq. 11's.
+    ``params.rule`` ``"level"`` or ``"template"`` and a tangent, the intention is that rule's
+    (:func:`make_level_rule`, on the force and impulse along the tangent, as in the loop); otherwise
+    Eq. 11's.
 
     Returns arrays ``t, intention, raw, phase`` (index into :data:`PHASES`), ``valid``, ``force``,
     ``impulse``, ``speed`` and the ``counters`` dict.
@@ -272,7 +275,7 @@ def classify_series(
     speed = np.full(n, np.nan)
     wl, vl, tl = w.tolist(), v.tolist(), t.tolist()
     dl = np.asarray(direction, float).reshape(n, 3).tolist() if direction is not None else [None] * n
-    level = PulseLevelRule(clf.params.level) if clf.params.rule == "level" and direction is not None else None
+    level = make_level_rule(clf.params) if direction is not None else None
     moving = False
     for i in range(n):
         e = clf.update(_Row(tl[i], wl[i], vl[i]), direction=dl[i])
@@ -283,6 +286,15 @@ def classify_series(
             moving = moving or level.level == ACCELERATE
     return {"t": t, "intention": code, "raw": raw, "phase": phase, "valid": valid, "force": force,
             "impulse": impulse, "speed": speed, "counters": clf.counters()}
+
+
+def make_level_rule(params: ImpulseParams) -> PulseLevelRule | PulseTemplateRule | None:
+    """The rule that turns the force and impulse along the path into the level (None: Eq. 11 itself)."""
+    if params.rule == "level":
+        return PulseLevelRule(params.level)
+    if params.rule == "template":
+        return PulseTemplateRule(params.template, params.kalman)
+    return None
 
 
 def _resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray) -> np.ndarray:

@@ -31,8 +31,9 @@ import numpy as np
 from hrc_cli.config import Section, Settings, setting
 from hrc_cli.drivers.world import World
 from hrc_cli.errors import HrcError, InputError
-from hrc_cli.intent.impulse import ACCELERATE, PHASE_CODE, ImpulseClassifier, ImpulseParams
+from hrc_cli.intent.impulse import ACCELERATE, PHASE_CODE, ImpulseClassifier, ImpulseParams, make_level_rule
 from hrc_cli.intent.pulse_level import PulseLevelRule
+from hrc_cli.intent.pulse_template import PulseTemplateRule
 from hrc_cli.intent.scoring import delay_stats, score
 from hrc_cli.motion.stitch import CONSTANT, Stitcher, StitchParams, speed_trajectories
 from hrc_cli.sessions import SessionArgs
@@ -133,7 +134,7 @@ class IntentDriver:
     """
 
     def __init__(self, classifier: ImpulseClassifier, stitcher: Stitcher,
-                 rule: PulseLevelRule | None = None) -> None:
+                 rule: PulseLevelRule | PulseTemplateRule | None = None) -> None:
         self.clf = classifier
         self.st = stitcher
         self.rule = rule  # None: Eq. 11 as written (the paper's rule)
@@ -195,11 +196,9 @@ class IntentDriver:
         return {k: np.asarray(v) for k, v in self.rows.items()}
 
 
-def make_rule(rule: str, params: ImpulseParams) -> PulseLevelRule | None:
+def make_rule(rule: str, params: ImpulseParams) -> PulseLevelRule | PulseTemplateRule | None:
     """The rule that turns the classifier's force and impulse into the intention (None: Eq. 11 itself)."""
-    if rule == "level":
-        return PulseLevelRule(params.level)
-    return None
+    return make_level_rule(replace(params, rule=rule))
 
 
 def _approach(arm: Any, limits: Any, pos: np.ndarray, quat: np.ndarray, payload: Any = None) -> None:
