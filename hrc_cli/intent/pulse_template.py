@@ -5,31 +5,31 @@ state and moves it one or two steps per push / pull pulse. It differs in how it 
 pulses: the force along the path is modelled as a baseline plus a sum of pulses of one
 person-specific shape (issue 15: "a filter model fitted to their force")::
 
-    f(t) ~ b + sum_k a_k phi(t - t_k),   a_k = s_k n_k A  (s_k = +-1, n_k = 1 or 2 steps)
+    f(t) ~ b + sum_k a_k phi_k(t),   a_k = s_k n_k A  (s_k = +-1, n_k = 1 or 2 steps)
 
-with ``phi`` a rise - hold - minimum-jerk relaxation template (rise ``R``, hold ``H``, relaxation
-``L``; the first pulse, the push from rest that starts the motion, calibrates ``A``, ``R`` and ``H``
-and, where nothing overlaps it, ``L``).
+``phi`` rises, holds, then relaxes by minimum jerk, ``1 - mj(u)`` with the relaxation's progress
+``u`` advancing at ``1 / L``. The first pulse (the push from rest that starts the motion, one step,
+nothing before it) calibrates ``A``, the rise ``R``, the hold ``H`` and the relaxation ``L``.
 
-* **Prediction.** A pulse that has been read is *closed*: its template continues into the future
-  (held at ``a_k`` until its relaxation start ``t_r``, then ``a_k (1 - mj((t - t_r) / L))``). The sum of
-  the closed pulses' predictions goes through a scalar copy of the force Kalman filter
-  (:class:`~hrc_cli.intent.kalman.WrenchKalman`'s gains: the filter is linear, so this is exactly the
-  filtered contribution of the model), and the rule works on the **residual**
-  ``r = f - b - model`` and its rate ``dr = df - d model``.
-* **Onset.** A new pulse begins when ``|dr|`` passes the rate threshold (``max(min_rate,
-  rate_sigmas x`` the robust SD of the rate noise, at rest and then in motion, as the ``level`` rule)
-  with ``r`` on the same side by ``max(onset_force, onset_share A)``. It is *open* while it rises and
-  holds: its force is the residual.
-* **Relaxation or opposite pulse.** When an open pulse's force falls ``relax_drop`` of its peak, its
-  relaxation has begun if the template says the hold is over (``t - t_k >= hold_share (R + H)``):
-  it is closed with its relaxation anchored there (``t_r = t - mj^-1(relax_drop) L``), and what the
-  template predicts is never read as the opposite pulse. Earlier than that, the fall is an opposite
-  pulse: the open one is closed as held until ``t_k + R + H``. A new rise while an open pulse holds is
-  the next pulse of the same sense.
-* **Two steps.** A pulse whose residual passes ``two_step`` x ``A`` is two steps.
+* **One active pulse, the others predicted.** The newest pulse is *active*: its force is the
+  **residual** ``r = f - b - model``, ``model`` the sum of the older pulses' templates continued into
+  the future (their relaxation included), passed through a scalar copy of the force Kalman filter
+  (:class:`~hrc_cli.intent.kalman.WrenchKalman`'s gains; the filter is linear, so this is the
+  filtered contribution of the model); its rate is ``dr = df - d model``.
+* **Onset.** With no active pulse, one begins when ``|dr|`` passes the rate threshold (``max(min_rate,
+  rate_sigmas x`` the robust SD of the rate noise at rest and then in motion, as the ``level`` rule)
+  with ``r`` on the same side by ``max(onset_force, onset_share A)``.
+* **What a relaxation can explain is never the opposite pulse.** Once the active pulse falls
+  ``relax_drop`` below its held force it relaxes: its progress ``u`` follows the data
+  (``u = mj^-1(1 - r / a)``, never backwards). A monotone fall towards the baseline at no more than
+  ``fast`` x the template's rate ``a mj'(u) / L`` is its relaxation. An opposite pulse is read when
+  the data leaves what the relaxation can explain: the force passes the baseline by the onset
+  margin, or falls faster than that (then the active pulse is frozen where its fall was last
+  explained, its template continues from there, and the opposite pulse is the new active one). A new
+  rise by the onset margin while holding or relaxing is the next pulse of the same sense.
+* **Two steps.** A pulse whose residual passes ``two_step`` x ``A`` while it rises is two steps.
 
-Plain Python per sample (a few closed pulses are alive at once); nothing here allocates numpy.
+Plain Python per sample (a few pulses are alive at once); nothing here allocates numpy.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ from hrc_cli.intent.kalman import KalmanParams, _Cov
 from hrc_cli.intent.pulse_level import robust_sd
 
 ACCELERATE, CONSTANT, DECELERATE = 1, 0, -1
+RISING, HOLDING, RELAXING = 0, 1, 2
 
 
 @dataclass(frozen=True)
@@ -50,22 +51,23 @@ class TemplateRuleParams(Settings, table="intent.template"):
     """``[intent.template]``: the ``template`` rule (``[intent] rule = "template"``)."""
 
     min_rate: float = setting(12.0, unit="N/s", min=0.0, max=1e4, help="the rate threshold is never below this")
-    rate_sigmas: float = setting(4.0, min=0.0, max=100.0, help="rate threshold in SDs of the residual rate noise")
+    rate_sigmas: float = setting(4.0, min=0.0, max=100.0, help="rate threshold in SDs of the rate noise")
     rest_s: float = setting(0.2, unit="s", min=0.0, max=60.0, help="rest time over which the rate noise is first measured")
-    calibrate_s: float = setting(1.0, unit="s", min=0.0, max=60.0, help="motion time over which the residual rate noise is measured")
+    calibrate_s: float = setting(1.0, unit="s", min=0.0, max=60.0,
+                                 help="motion time (no pulse alive) over which the residual rate noise is measured")
     start_force: float = setting(2.0, unit="N", min=0.0, max=100.0, help="the push that starts the motion must reach this")
     onset_force: float = setting(0.3, unit="N", min=0.0, max=100.0, help="a pulse's residual must be this far past zero")
     onset_share: float = setting(0.3, min=0.0, max=2.0, help="... and this share of the person's push per step A")
     two_step: float = setting(1.5, above=1.0, max=10.0, help="a pulse whose residual passes this many times A is two steps")
-    relax_drop: float = setting(0.3, above=0.0, max=0.9, help="an open pulse relaxes (or is opposed) once it falls this share of its peak")
-    hold_share: float = setting(0.4, min=0.0, max=2.0,
-                                help="a fall earlier than this share of the template's rise + hold is an opposite pulse")
+    relax_drop: float = setting(0.15, above=0.0, max=0.9, help="an active pulse relaxes once it falls this share below its held force")
+    fast: float = setting(1.5, above=1.0, max=10.0,
+                          help="a fall faster than this many times the template's relaxation is an opposite pulse")
     rise_s: float = setting(0.2, unit="s", above=0.0, max=2.0, help="template rise time until the first pulse sets it (a choice)")
     hold_s: float = setting(0.2, unit="s", min=0.0, max=2.0, help="template hold until the first pulse sets it (a choice)")
     relax_s: float = setting(0.3, unit="s", above=0.0, max=2.0, help="template relaxation until the first pulse sets it (a choice)")
     learn: bool = setting(True, help="calibrate the template (A, rise, hold, relaxation) on the first pulse; false: keep the settings")
     baseline_s: float = setting(0.3, unit="s", above=0.0, max=10.0, help="time constant of the baseline (residual between pulses)")
-    max_pulse_s: float = setting(1.5, unit="s", above=0.0, max=10.0, help="an open pulse not relaxed after this long is closed")
+    max_pulse_s: float = setting(1.5, unit="s", above=0.0, max=10.0, help="an active pulse not relaxed after this long joins the baseline")
 
 
 def min_jerk(u: float) -> float:
@@ -74,27 +76,53 @@ def min_jerk(u: float) -> float:
     return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
 
 
+def min_jerk_rate(u: float) -> float:
+    """d min_jerk / du (0 outside [0, 1]; 1.875 at the middle)."""
+    if u <= 0.0 or u >= 1.0:
+        return 0.0
+    v = u * (1.0 - u)
+    return 30.0 * v * v
+
+
+def _inverse_table(n: int = 200) -> list[float]:
+    out = []
+    for i in range(n + 1):
+        lo, hi = 0.0, 1.0
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if min_jerk(mid) < i / n else (lo, mid)
+        out.append(0.5 * (lo + hi))
+    return out
+
+
+_INV = _inverse_table()
+
+
 def min_jerk_inverse(y: float) -> float:
-    """The ``u`` in [0, 1] with ``min_jerk(u) = y`` (bisection; called once per setting)."""
-    lo, hi = 0.0, 1.0
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if min_jerk(mid) < y else (lo, mid)
-    return 0.5 * (lo + hi)
+    """The ``u`` in [0, 1] with ``min_jerk(u) = y`` (a table, linear in between)."""
+    n = len(_INV) - 1
+    f = (0.0 if y < 0.0 else 1.0 if y > 1.0 else y) * n
+    i = min(int(f), n - 1)
+    return _INV[i] + (f - i) * (_INV[i + 1] - _INV[i])
 
 
-class _Closed:
-    """A pulse already read: amplitude ``a`` (N, signed), held until ``t_r``, relaxed over ``relax``."""
+class _Frozen:
+    """A pulse no longer active: held at ``a`` (N, signed) until ``t_r``, then relaxed from progress
+    ``u0`` at ``1 / relax``."""
 
-    __slots__ = ("a", "relax", "t_r")
+    __slots__ = ("a", "relax", "t_r", "u0")
 
-    def __init__(self, a: float, t_r: float, relax: float) -> None:
-        self.a, self.t_r, self.relax = a, t_r, relax
+    def __init__(self, a: float, t_r: float, u0: float, relax: float) -> None:
+        self.a, self.t_r, self.u0, self.relax = a, t_r, u0, relax
 
-    def value(self, t: float) -> float:
+    def progress(self, t: float) -> float:
+        return self.u0 if t <= self.t_r else self.u0 + (t - self.t_r) / self.relax
+
+    def value_rate(self, t: float) -> tuple[float, float]:
+        u = self.progress(t)
         if t <= self.t_r:
-            return self.a
-        return self.a * (1.0 - min_jerk((t - self.t_r) / self.relax))
+            return self.a * (1.0 - min_jerk(u)), 0.0
+        return self.a * (1.0 - min_jerk(u)), -self.a * min_jerk_rate(u) / self.relax
 
 
 class PulseTemplateRule:
@@ -117,20 +145,15 @@ class PulseTemplateRule:
         self.lag = 0.0                      # onset detection after the pulse's start (s), from the first pulse
         self._cov.reset()
         self._mx = self._md = 0.0           # the model's filtered force and rate
-        self._closed: list[_Closed] = []
+        self._frozen: list[_Frozen] = []
         self._t: float | None = None
         self._rest: list[float] = []
         self._rest_t = 0.0
         self._calib: list[float] = []
         self._moving_t = 0.0
-        self._open = 0                      # sign of the open pulse (0: none)
-        self._o_t = 0.0
-        self._peak = 0.0
-        self._steps = 0
-        self._rising = False
-        self._trough = math.inf
+        self._s = 0                         # sign of the active pulse (0: none)
         self._first: list[tuple[float, float]] | None = None   # (t, force) of the calibrating pulse
-        self._learn_l: _Closed | None = None                   # the calibrating pulse, closed, until its relaxation is timed
+        self._pulses = 0
 
     @property
     def code(self) -> int:
@@ -144,51 +167,60 @@ class PulseTemplateRule:
         df = u[0] * d[0] + u[1] * d[1] + u[2] * d[2]
         return self.update(t, f, df, moving), f, df
 
-    # --- pulses -----------------------------------------------------------------------------------
+    # --- the active pulse -------------------------------------------------------------------------
+
+    def _begin(self, t: float, sign: int) -> None:
+        self._s, self._t0, self._phase, self._steps = sign, t, RISING, 0
+        self._peak = self._held = 0.0
+        self._trough = math.inf
+        self._u, self._u_ok, self._t_ok = 0.0, 0.0, t
+        self._pulses += 1
+        self._step(sign)
 
     def _step(self, sign: int) -> None:
         self.level = max(DECELERATE, min(ACCELERATE, self.level + sign))
         self._steps += 1
 
-    def _begin(self, t: float, sign: int) -> None:
-        self._open, self._o_t, self._peak, self._steps, self._rising = sign, t, 0.0, 0, True
-        self._trough = math.inf
-        self._learn_l = None
-        self._step(sign)
+    def _freeze(self, t: float, u0: float, t_r: float, filtered: tuple[float, float] | None = None) -> None:
+        """The active pulse stops following the data: its template from progress ``u0`` at ``t_r`` on.
+        The model's filter takes its force and rate now: ``filtered`` (what the filter made of it so far,
+        so its lag and overshoot stay in the model) or else the template's."""
+        a = self._s * self._held
+        self._learn()
+        fz = _Frozen(a, t_r, u0, self.relax)
+        if u0 < 1.0:
+            self._frozen.append(fz)
+        v, dv = fz.value_rate(t) if filtered is None else filtered
+        self._mx += v
+        self._md += dv
+        per = self._held / max(self._steps, 1)
+        if math.isfinite(self.step_force) and 0.6 * self.step_force < per < 1.4 * self.step_force:
+            self.step_force += 0.2 * (per - self.step_force)
+        self._s = 0
 
-    def _close(self, t_r: float, amplitude: float, value: float, rate: float) -> _Closed:
-        """Close the open pulse: its template from now on (the model's filter state takes its force
-        ``value`` and ``rate`` as filtered so far, so the residual carries on without a jump)."""
-        c = _Closed(amplitude, t_r, self.relax)
-        self._closed.append(c)
-        self._mx += value
-        self._md += rate
-        if self._steps and self._peak > 0.0:
-            per = self._peak / self._steps
-            a = self.step_force
-            if not math.isfinite(a):
-                self.step_force = per
-            elif per >= 0.5 * a:
-                self.step_force = 0.5 * (a + per)
-        self._open = 0
-        return c
-
-    def _calibrate(self, t_r: float) -> None:
-        """The first pulse (one step from rest, nothing before it): rise from its 10-90 % crossings, hold
-        from its anchored relaxation start; its relaxation is timed afterwards (:meth:`update`)."""
+    def _learn(self) -> None:
+        """The first pulse: ``A`` its held force, ``R`` from its 10-90 % rise, ``H`` to its relaxation's
+        start, ``L`` from the progress its relaxation made (when it got far enough alone)."""
         pts, self._first = self._first, None
-        if not pts or not self.p.learn:
+        if pts is None:
             return
-        peak = max(v for _, v in pts)
+        if not math.isfinite(self.step_force):
+            self.step_force = self._held
+        if not self.p.learn or not pts:
+            return
+        peak = self._peak
         lo = next((ti for ti, v in pts if v >= 0.1 * peak), None)
         hi = next((ti for ti, v in pts if v >= 0.9 * peak), None)
-        if lo is None or hi is None or hi <= lo:
-            return
-        u = min_jerk_inverse(0.9) - min_jerk_inverse(0.1)
-        self.rise = min(max((hi - lo) / u, 0.05), 1.0)
-        t0 = lo - min_jerk_inverse(0.1) * self.rise
-        self.hold = min(max(t_r - t0 - self.rise, 0.0), 1.0)
-        self.lag = min(max(pts[0][0] - t0, 0.0), self.rise)
+        if lo is not None and hi is not None and hi > lo:
+            self.rise = min(max((hi - lo) / (min_jerk_inverse(0.9) - min_jerk_inverse(0.1)), 0.05), 1.0)
+            t0 = lo - min_jerk_inverse(0.1) * self.rise
+            self.lag = min(max(pts[0][0] - t0, 0.0), self.rise)
+        else:
+            t0 = pts[0][0] - self.lag
+        if self._phase == RELAXING:
+            if self._u_ok >= 0.5 and self._u_ok > self._u_in + 0.2:
+                self.relax = min(max((self._t_ok - self._t_in) / (self._u_ok - self._u_in), 0.05), 1.5)
+            self.hold = min(max(self._t_in - self._u_in * self.relax - t0 - self.rise, 0.0), 1.0)
 
     # --- the stream -------------------------------------------------------------------------------
 
@@ -201,13 +233,12 @@ class PulseTemplateRule:
             self.baseline = force
         else:
             dt = max(t - self._t, 0.0)
-            # the closed pulses' prediction, through the Kalman filter's own gains
             raw, alive = 0.0, []
-            for c in self._closed:
-                if t < c.t_r + c.relax:
-                    raw += c.value(t)
-                    alive.append(c)
-            self._closed = alive
+            for fz in self._frozen:   # the older pulses' templates, through the Kalman filter's own gains
+                if fz.progress(t) < 1.0:
+                    raw += fz.value_rate(t)[0]
+                    alive.append(fz)
+            self._frozen = alive
             k0, k1 = self._cov.gains(dt)
             pred = self._mx + dt * self._md
             y = raw - pred
@@ -220,15 +251,9 @@ class PulseTemplateRule:
         r = force - self.baseline - self._mx
         dr = impulse - self._md
         thr = self.threshold
-        out = self.code if self.started else CONSTANT
-        lc = self._learn_l
-        if lc is not None:   # the calibrating pulse relaxing alone: its half-way crossing times L
-            if (force - self.baseline) * (1.0 if lc.a > 0 else -1.0) < 0.5 * abs(lc.a):
-                self.relax = lc.relax = min(max(2.0 * (t - lc.t_r), 0.05), 1.5)
-                self._learn_l = None
-            elif t > lc.t_r + 1.5:
-                self._learn_l = None
-        s = self._open
+        a_step = self.step_force
+        margin = max(p.onset_force, p.onset_share * a_step) if math.isfinite(a_step) else p.start_force
+        s = self._s
         if s == 0:
             if abs(dr) < thr:
                 self.baseline += r * min(dt / p.baseline_s, 1.0)
@@ -237,13 +262,11 @@ class PulseTemplateRule:
                 self._rest.append(impulse)
                 if self._rest_t >= p.rest_s:
                     self.threshold = max(p.min_rate, p.rate_sigmas * robust_sd(self._rest))
-            if moving and self._moving_t < p.calibrate_s and not self._closed:  # the model quiet: noise alone
+            if moving and self._moving_t < p.calibrate_s and not self._frozen:  # the model quiet: noise alone
                 self._moving_t += dt
                 self._calib.append(dr)
                 if self._moving_t >= p.calibrate_s:
                     self.threshold = max(self.threshold, p.rate_sigmas * robust_sd(self._calib))
-            a = self.step_force
-            margin = max(p.onset_force, p.onset_share * a) if math.isfinite(a) else p.onset_force
             if not self.started:
                 if impulse > thr and force - self.baseline > p.start_force and self._rest_t >= p.rest_s:
                     self._begin(t, ACCELERATE)
@@ -253,48 +276,52 @@ class PulseTemplateRule:
             elif dr < -thr and r < -margin:
                 self._begin(t, DECELERATE)
             return self.code if self.started else CONSTANT
-        att, rate = r * s, dr * s      # the open pulse's force and rate, in its own sense
+        v, rate = r * s, dr * s            # the active pulse's force and rate, in its own sense
         if self._first is not None:
-            self._first.append((t, att))
-        a = self.step_force
-        if att > self._peak:
-            self._peak = att
-        if self._rising:
-            if self._steps == 1 and math.isfinite(a) and att > p.two_step * a:
+            self._first.append((t, v))
+        phase = self._phase
+        if phase == RISING:
+            self._peak = max(self._peak, v)
+            self._held = self._peak
+            if self._steps == 1 and math.isfinite(a_step) and v > p.two_step * a_step:
                 self._step(s)
             if rate < 0.0:
-                self._rising = False
-                self._trough = att
-            return out if self.started else CONSTANT
-        age = t - self._o_t
-        if att < self._trough:
-            self._trough = att
-        a = self.step_force
-        margin = max(p.onset_force, p.onset_share * a) if math.isfinite(a) else p.start_force
-        if rate > thr and att > self._trough + margin and self._first is None:
-            # a new rise while holding: the next pulse of the same sense; this one holds to its template's end
-            self._close(max(self._o_t + self.rise + self.hold, t), s * att, s * att, 0.0)
-            self._first = None
-            self._begin(t, s)
-        elif att < (1.0 - p.relax_drop) * self._peak and rate < -thr:
-            # when the template's relaxation would have fallen this far, counted from the onset's detection
-            due = self.rise + self.hold + min_jerk_inverse(p.relax_drop) * self.relax - self.lag
-            if age >= p.hold_share * due or self._first is not None:
-                # its relaxation, anchored on the data: the template's relaxation where it has fallen to att
-                t_r = t - min_jerk_inverse(1.0 - att / self._peak) * self.relax
-                calibrating = self._first is not None
-                if calibrating:
-                    self._calibrate(t_r)
-                c = self._close(t_r, s * self._peak, s * att, s * rate)
-                if calibrating and p.learn:
-                    self._learn_l = c
-            else:
-                # too early for its relaxation: an opposite pulse; this one holds to its template's end
-                self._close(self._o_t + self.rise + self.hold, s * self._peak, s * self._peak, 0.0)
+                self._phase, self._trough = HOLDING, v
+        elif phase == HOLDING:
+            self._peak = max(self._peak, v)
+            self._held += (v - self._held) * min(dt / 0.05, 1.0)   # the held force (after the filter's overshoot)
+            self._trough = min(self._trough, v)
+            if rate > thr and v > self._trough + margin and self._first is None:
+                # a new rise while holding: the next pulse of the same sense; this one holds to its template's end
+                self._freeze(t, 0.0, max(self._t0 - self.lag + self.rise + self.hold, t))
+                self._begin(t, s)
+            elif v < (1.0 - p.relax_drop) * self._held and rate < -thr:
+                self._phase = RELAXING
+                self._u = self._u_ok = self._u_in = min_jerk_inverse(1.0 - v / self._held)
+                self._t_ok = self._t_in = t
+                self._trough = v
+        else:
+            a = self._held
+            u = max(self._u, min_jerk_inverse(1.0 - v / a))
+            self._u = u
+            bound = a * min_jerk_rate(min(u, 0.5)) / self.relax
+            fast = p.fast if self._pulses > 1 else 2.0 * p.fast    # the first relaxation's L is not known yet
+            self._trough = min(self._trough, v)
+            if -rate <= fast * bound + thr:
+                self._u_ok, self._t_ok = u, t                      # still what its relaxation explains
+            if v < -margin:
+                self._freeze(t, 1.0, t)                            # relaxed past the baseline: the opposite pulse
                 self._begin(t, -s)
-        elif age > p.max_pulse_s:
+            elif -rate > fast * bound + thr:
+                self._freeze(t, self._u_ok, self._t_ok)            # faster than it relaxes: the opposite pulse
+                self._begin(t, -s)
+            elif rate > thr and v > self._trough + margin:
+                self._freeze(t, self._u_ok, self._t_ok)            # a new rise: the next pulse of the same sense
+                self._begin(t, s)
+            elif u >= 0.98:
+                self._freeze(t, 1.0, t, (r, dr))                   # relaxed (the filter's overshoot stays in the model)
+        if self._s and t - self._t0 > p.max_pulse_s:
             # never relaxes: not a pulse of the template; what is left of it joins the baseline
-            self._first = None
-            self._close(t, 0.0, 0.0, 0.0)
-            self.baseline += s * att
+            self.baseline += r
+            self._freeze(t, 1.0, t)
         return self.code if self.started else CONSTANT
