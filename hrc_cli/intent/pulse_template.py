@@ -55,10 +55,13 @@ class TemplateRuleParams(Settings, table="intent.template"):
     rest_s: float = setting(0.2, unit="s", min=0.0, max=60.0, help="rest time over which the rate noise is first measured")
     calibrate_s: float = setting(1.0, unit="s", min=0.0, max=60.0,
                                  help="motion time (no pulse alive) over which the residual rate noise is measured")
+    quiet_s: float = setting(0.15, unit="s", min=0.0, max=10.0,
+                             help="the rate noise in motion is measured this long after the last pulse has ended")
     start_force: float = setting(2.0, unit="N", min=0.0, max=100.0, help="the push that starts the motion must reach this")
     onset_force: float = setting(0.3, unit="N", min=0.0, max=100.0, help="a pulse's residual must be this far past zero")
     onset_share: float = setting(0.3, min=0.0, max=2.0, help="... and this share of the person's push per step A")
-    two_step: float = setting(1.5, above=1.0, max=10.0, help="a pulse whose residual passes this many times A is two steps")
+    two_step: float = setting(1.5, above=1.0, max=10.0,
+                              help="a pulse whose residual rate passes this many times a one-step rise's steepest is two steps")
     relax_drop: float = setting(0.15, above=0.0, max=0.9, help="an active pulse relaxes once it falls this share below its held force")
     fast: float = setting(1.5, above=1.0, max=10.0,
                           help="a fall faster than this many times the template's relaxation is an opposite pulse")
@@ -141,6 +144,7 @@ class PulseTemplateRule:
         self.baseline = math.nan
         self.threshold = p.min_rate
         self.step_force = math.nan          # A (N)
+        self.step_rate = math.nan           # the steepest rate of a one-step rise (N/s)
         self.rise, self.hold, self.relax = p.rise_s, p.hold_s, p.relax_s
         self.lag = 0.0                      # onset detection after the pulse's start (s), from the first pulse
         self._cov.reset()
@@ -154,6 +158,8 @@ class PulseTemplateRule:
         self._s = 0                         # sign of the active pulse (0: none)
         self._first: list[tuple[float, float]] | None = None   # (t, force) of the calibrating pulse
         self._pulses = 0
+        self._busy_t = -math.inf            # the last time a pulse was alive
+        self._clean = 0                     # clean relaxations that timed L
 
     @property
     def code(self) -> int:
@@ -171,7 +177,7 @@ class PulseTemplateRule:
 
     def _begin(self, t: float, sign: int) -> None:
         self._s, self._t0, self._phase, self._steps = sign, t, RISING, 0
-        self._peak = self._held = 0.0
+        self._peak = self._held = self._rate_peak = 0.0
         self._trough = math.inf
         self._u, self._u_ok, self._t_ok = 0.0, 0.0, t
         self._pulses += 1
@@ -193,9 +199,12 @@ class PulseTemplateRule:
         v, dv = fz.value_rate(t) if filtered is None else filtered
         self._mx += v
         self._md += dv
-        per = self._held / max(self._steps, 1)
+        n = max(self._steps, 1)
+        per, per_rate = self._held / n, self._rate_peak / n
         if math.isfinite(self.step_force) and 0.6 * self.step_force < per < 1.4 * self.step_force:
             self.step_force += 0.2 * (per - self.step_force)
+        if math.isfinite(self.step_rate) and 0.6 * self.step_rate < per_rate < 1.4 * self.step_rate:
+            self.step_rate += 0.2 * (per_rate - self.step_rate)
         self._s = 0
 
     def _learn(self) -> None:
@@ -205,7 +214,7 @@ class PulseTemplateRule:
         if pts is None:
             return
         if not math.isfinite(self.step_force):
-            self.step_force = self._held
+            self.step_force, self.step_rate = self._held, self._rate_peak
         if not self.p.learn or not pts:
             return
         peak = self._peak
@@ -218,8 +227,6 @@ class PulseTemplateRule:
         else:
             t0 = pts[0][0] - self.lag
         if self._phase == RELAXING:
-            if self._u_ok >= 0.5 and self._u_ok > self._u_in + 0.2:
-                self.relax = min(max((self._t_ok - self._t_in) / (self._u_ok - self._u_in), 0.05), 1.5)
             self.hold = min(max(self._t_in - self._u_in * self.relax - t0 - self.rise, 0.0), 1.0)
 
     # --- the stream -------------------------------------------------------------------------------
@@ -254,7 +261,9 @@ class PulseTemplateRule:
         a_step = self.step_force
         margin = max(p.onset_force, p.onset_share * a_step) if math.isfinite(a_step) else p.start_force
         s = self._s
-        if s == 0:
+        if s:
+            self._busy_t = t
+        else:
             if abs(dr) < thr:
                 self.baseline += r * min(dt / p.baseline_s, 1.0)
             if not self.started and self._rest_t < p.rest_s:
@@ -262,7 +271,9 @@ class PulseTemplateRule:
                 self._rest.append(impulse)
                 if self._rest_t >= p.rest_s:
                     self.threshold = max(p.min_rate, p.rate_sigmas * robust_sd(self._rest))
-            if moving and self._moving_t < p.calibrate_s and not self._frozen:  # the model quiet: noise alone
+            if self._frozen:
+                self._busy_t = t
+            if moving and self._moving_t < p.calibrate_s and t - self._busy_t > p.quiet_s:  # nothing alive: noise alone
                 self._moving_t += dt
                 self._calib.append(dr)
                 if self._moving_t >= p.calibrate_s:
@@ -283,13 +294,16 @@ class PulseTemplateRule:
         if phase == RISING:
             self._peak = max(self._peak, v)
             self._held = self._peak
-            if self._steps == 1 and math.isfinite(a_step) and v > p.two_step * a_step:
-                self._step(s)
+            self._rate_peak = max(self._rate_peak, rate)
+            d1 = self.step_rate
+            if self._steps == 1 and math.isfinite(d1) and rate > p.two_step * d1:
+                self._step(s)   # twice as steep as one step (the coupling force adds to the size, hardly to the rate)
             if rate < 0.0:
                 self._phase, self._trough = HOLDING, v
         elif phase == HOLDING:
             self._peak = max(self._peak, v)
-            self._held += (v - self._held) * min(dt / 0.05, 1.0)   # the held force (after the filter's overshoot)
+            if rate > -0.5 * thr:   # the held force (after the filter's overshoot), not the start of the fall
+                self._held += (v - self._held) * min(dt / 0.05, 1.0)
             self._trough = min(self._trough, v)
             if rate > thr and v > self._trough + margin and self._first is None:
                 # a new rise while holding: the next pulse of the same sense; this one holds to its template's end
@@ -299,17 +313,23 @@ class PulseTemplateRule:
                 self._phase = RELAXING
                 self._u = self._u_ok = self._u_in = min_jerk_inverse(1.0 - v / self._held)
                 self._t_ok = self._t_in = t
+                self._t40 = self._t90 = -math.inf
                 self._trough = v
         else:
             a = self._held
             u = max(self._u, min_jerk_inverse(1.0 - v / a))
+            if self._u < 0.4 <= u:
+                self._t40 = t
+            if self._u < 0.9 <= u:
+                self._t90 = t
             self._u = u
-            bound = a * min_jerk_rate(min(u, 0.5)) / self.relax
+            size = max(a, self._steps * a_step) if math.isfinite(a_step) else a   # the coupling force may hide part of it
+            bound = size * min_jerk_rate(min(u, 0.5)) / self.relax
             fast = p.fast if self._pulses > 1 else 2.0 * p.fast    # the first relaxation's L is not known yet
             self._trough = min(self._trough, v)
             if -rate <= fast * bound + thr:
                 self._u_ok, self._t_ok = u, t                      # still what its relaxation explains
-            if v < -margin:
+            if v < -margin and rate < -thr:
                 self._freeze(t, 1.0, t)                            # relaxed past the baseline: the opposite pulse
                 self._begin(t, -s)
             elif -rate > fast * bound + thr:
@@ -319,7 +339,12 @@ class PulseTemplateRule:
                 self._freeze(t, self._u_ok, self._t_ok)            # a new rise: the next pulse of the same sense
                 self._begin(t, s)
             elif u >= 0.98:
-                self._freeze(t, 1.0, t, (r, dr))                   # relaxed (the filter's overshoot stays in the model)
+                # relaxed alone (the filter's overshoot stays in the model): a clean relaxation times L
+                if self.p.learn and self._u_in < 0.4 and self._t90 > self._t40:
+                    est = min(max((self._t90 - self._t40) / 0.5, 0.05), 1.5)
+                    self.relax = est if self._clean == 0 else self.relax + (est - self.relax) / min(self._clean + 1, 5)
+                    self._clean += 1
+                self._freeze(t, 1.0, t, (r, dr))
         if self._s and t - self._t0 > p.max_pulse_s:
             # never relaxes: not a pulse of the template; what is left of it joins the baseline
             self.baseline += r
