@@ -59,7 +59,7 @@ class TemplateRuleParams(Settings, table="intent.template"):
                              help="the rate noise in motion is measured this long after the last pulse has ended")
     start_force: float = setting(2.0, unit="N", min=0.0, max=100.0, help="the push that starts the motion must reach this")
     onset_force: float = setting(0.3, unit="N", min=0.0, max=100.0, help="a pulse's residual must be this far past zero")
-    onset_share: float = setting(0.3, min=0.0, max=2.0, help="... and this share of the person's push per step A")
+    onset_share: float = setting(0.5, min=0.0, max=2.0, help="... and this share of the person's push per step A")
     two_step: float = setting(1.5, above=1.0, max=10.0,
                               help="a pulse whose residual rate passes this many times a one-step rise's steepest is two steps")
     relax_drop: float = setting(0.15, above=0.0, max=0.9, help="an active pulse relaxes once it falls this share below its held force")
@@ -180,6 +180,8 @@ class PulseTemplateRule:
         self._peak = self._held = self._rate_peak = 0.0
         self._trough = math.inf
         self._u, self._u_ok, self._t_ok = 0.0, 0.0, t
+        if self._pulses == 0:
+            self._first = []                # the first pulse calibrates the template (however the motion began)
         self._pulses += 1
         self._step(sign)
 
@@ -281,7 +283,6 @@ class PulseTemplateRule:
             if not self.started:
                 if impulse > thr and force - self.baseline > p.start_force and self._rest_t >= p.rest_s:
                     self._begin(t, ACCELERATE)
-                    self._first = []
             elif dr > thr and r > margin:
                 self._begin(t, ACCELERATE)
             elif dr < -thr and r < -margin:
