@@ -40,20 +40,21 @@ def _at(codes: np.ndarray, t: np.ndarray, when: float) -> int:
 
 
 def _overlapping() -> tuple[np.ndarray, np.ndarray, list[tuple[float, int]]]:
-    """0 -> +1 (the push from rest), then a pull, a second pull, a two-step push, a pull and a push,
-    each 0.55 s after the last: every pulse begins while the one before still holds or relaxes
-    (a pulse lasts 0.7 s). Returns t, force and (time, level) checkpoints well inside each segment."""
-    t = np.arange(0.0, 5.5, DT)
-    a, gap, t1 = 8.0, 0.55, 0.6
+    """0 -> +1 (the push from rest, relaxing alone), then a pull, a second pull, a two-step push, a pull
+    and a push, each 0.55 s after the last: each of these begins while the one before still relaxes
+    (a pulse lasts 0.7 s). Returns t, force and (time, level) checkpoints inside each segment."""
+    t = np.arange(0.0, 6.0, DT)
+    a, gap = 8.0, 0.55
     steps = [1, -1, -1, 2, -1, 1]
+    starts = [0.6] + [1.6 + k * gap for k in range(len(steps) - 1)]   # the first relaxes alone
     f = np.zeros_like(t)
     checks, level = [], 0
-    for k, n in enumerate(steps):
-        t0 = t1 + k * gap
+    for k, (n, t0) in enumerate(zip(steps, starts, strict=True)):
+        gap_k = (starts[k + 1] if k + 1 < len(steps) else t[-1]) - t0
         f += _pulse(t, t0, n * a)
         level = max(-1, min(1, level + n))
         checks.append((t0 + 0.2, level))   # read within 200 ms of the change ...
-        checks.append((t0 + gap - 0.02, level))  # ... and held until the next one
+        checks.append((t0 + min(gap_k, 1.0) - 0.02, level))  # ... and held until the next one
     return t, f, checks
 
 
@@ -69,7 +70,7 @@ def test_overlapping_pulses_are_read_and_relaxations_are_not_the_opposite(noise)
     assert _at(codes, t, 0.55) == 0                      # at rest: nothing
     for when, level in checks:
         assert _at(codes, t, when) == level, f"at {when:.2f} s"
-    assert _at(codes, t, 5.4) == 1                       # the last relaxation is not a pull
+    assert _at(codes, t, 5.9) == 1                       # the last relaxation is not a pull
     # the first pulse calibrated the template
     assert rule.step_force == pytest.approx(8.0, rel=0.2)
     assert rule.rise == pytest.approx(RISE, rel=0.3)
@@ -77,12 +78,12 @@ def test_overlapping_pulses_are_read_and_relaxations_are_not_the_opposite(noise)
 
 
 def test_a_wrong_template_misreads_the_same_pulses():
-    """Not calibrated, with a relaxation four times too fast, the model predicts each pulse gone while
-    the person still relaxes: the rest of the relaxation is read as the opposite pulse."""
+    """Not calibrated, with a relaxation four times too slow, the person's own relaxation is faster than
+    the template allows: it is read as the opposite pulse."""
     t, f, checks = _overlapping()
-    wrong = replace(TemplateRuleParams(), learn=False, relax_s=RELAX / 4)
+    wrong = replace(TemplateRuleParams(), learn=False, relax_s=4 * RELAX)
     codes, _ = _run(f, t, wrong)
-    assert any(_at(codes, t, when) != level for when, level in checks)
+    assert sum(_at(codes, t, when) != level for when, level in checks) >= 2
 
 
 def test_noise_alone_never_starts_the_motion():

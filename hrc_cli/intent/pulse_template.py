@@ -314,15 +314,15 @@ class PulseTemplateRule:
                 self._phase = RELAXING
                 self._u = self._u_ok = self._u_in = min_jerk_inverse(1.0 - v / self._held)
                 self._t_ok = self._t_in = t
-                self._t40 = self._t90 = -math.inf
+                self._t35 = self._t75 = -math.inf
                 self._trough = v
         else:
             a = self._held
             u = max(self._u, min_jerk_inverse(1.0 - v / a))
-            if self._u < 0.4 <= u:
-                self._t40 = t
-            if self._u < 0.9 <= u:
-                self._t90 = t
+            if self._u < 0.35 <= u:     # the middle of the fall: the filter distorts its ends
+                self._t35 = t
+            if self._u < 0.75 <= u:
+                self._t75 = t
             self._u = u
             size = max(a, self._steps * a_step) if math.isfinite(a_step) else a   # the coupling force may hide part of it
             bound = size * min_jerk_rate(min(u, 0.5)) / self.relax
@@ -341,10 +341,13 @@ class PulseTemplateRule:
                 self._begin(t, s)
             elif u >= 0.98:
                 # relaxed alone (the filter's overshoot stays in the model): a clean relaxation times L
-                if self.p.learn and self._u_in < 0.4 and self._t90 > self._t40:
-                    est = min(max((self._t90 - self._t40) / 0.5, 0.05), 1.5)
-                    self.relax = est if self._clean == 0 else self.relax + (est - self.relax) / min(self._clean + 1, 5)
-                    self._clean += 1
+                if self.p.learn and self._u_in < 0.35 and self._t75 > self._t35:
+                    est = min(max((self._t75 - self._t35) / 0.4, 0.05), 1.5)
+                    if self._clean == 0:
+                        self.relax, self._clean = est, 1
+                    elif 0.7 * self.relax < est < 1.5 * self.relax:   # another pulse's fall shortens it: not clean
+                        self.relax += (est - self.relax) / min(self._clean + 1, 5)
+                        self._clean += 1
                 self._freeze(t, 1.0, t, (r, dr))
         if self._s and t - self._t0 > p.max_pulse_s:
             # never relaxes: not a pulse of the template; what is left of it joins the baseline
