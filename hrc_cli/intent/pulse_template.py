@@ -9,7 +9,10 @@ person-specific shape (issue 15: "a filter model fitted to their force")::
 
 ``phi`` rises, holds, then relaxes by minimum jerk, ``1 - mj(u)`` with the relaxation's progress
 ``u`` advancing at ``1 / L``. The first pulse (the push from rest that starts the motion, one step,
-nothing before it) calibrates ``A``, the rise ``R``, the hold ``H`` and the relaxation ``L``.
+nothing before it) calibrates ``A`` (its held force), the steepest rate of a one-step rise, the rise
+``R`` and the hold ``H``; ``L`` is timed on the middle of each fall that relaxes alone (the first
+such fall sets it, later ones within -30 / +50 % of it refine it: a fall that another pulse steepens
+is shorter). ``A`` and the one-step rate follow later pulses within +-40 % of them.
 
 * **One active pulse, the others predicted.** The newest pulse is *active*: its force is the
   **residual** ``r = f - b - model``, ``model`` the sum of the older pulses' templates continued into
@@ -18,16 +21,21 @@ nothing before it) calibrates ``A``, the rise ``R``, the hold ``H`` and the rela
   filtered contribution of the model); its rate is ``dr = df - d model``.
 * **Onset.** With no active pulse, one begins when ``|dr|`` passes the rate threshold (``max(min_rate,
   rate_sigmas x`` the robust SD of the rate noise at rest and then in motion, as the ``level`` rule)
-  with ``r`` on the same side by ``max(onset_force, onset_share A)``.
+  with ``r`` on the same side by ``max(onset_force, onset_share A)``. The first pulse calibrates
+  however the motion began (the loop may start it on the classifier's own phase).
 * **What a relaxation can explain is never the opposite pulse.** Once the active pulse falls
   ``relax_drop`` below its held force it relaxes: its progress ``u`` follows the data
   (``u = mj^-1(1 - r / a)``, never backwards). A monotone fall towards the baseline at no more than
-  ``fast`` x the template's rate ``a mj'(u) / L`` is its relaxation. An opposite pulse is read when
-  the data leaves what the relaxation can explain: the force passes the baseline by the onset
-  margin, or falls faster than that (then the active pulse is frozen where its fall was last
+  ``fast`` x the template's rate ``a mj'(u) / L`` (``a`` at least its steps x ``A``: the coupling
+  force may hide part of a pulse) is its relaxation; once relaxed, the filter's state of it passes to
+  the model (the filter's overshoot is not a new pulse). An opposite pulse is read when the data
+  leaves what the relaxation can explain: the force passes the baseline by the onset margin while
+  still falling past the rate threshold, or falls faster than the template allows (then the active pulse is frozen where its fall was last
   explained, its template continues from there, and the opposite pulse is the new active one). A new
   rise by the onset margin while holding or relaxing is the next pulse of the same sense.
-* **Two steps.** A pulse whose residual passes ``two_step`` x ``A`` while it rises is two steps.
+* **Two steps.** A pulse whose residual *rate* passes ``two_step`` x the one-step rise's steepest
+  while it rises is two steps: a two-step change pushes twice as hard over the same rise, and the
+  hand's coupling force, which adds to a pulse's size, hardly adds to its rate.
 
 Plain Python per sample (a few pulses are alive at once); nothing here allocates numpy.
 """
