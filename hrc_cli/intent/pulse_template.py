@@ -168,6 +168,7 @@ class PulseTemplateRule:
         self._pulses = 0
         self._busy_t = -math.inf            # the last time a pulse was alive
         self._clean = 0                     # clean relaxations that timed L
+        self._r_ref = 0.0
 
     @property
     def code(self) -> int:
@@ -291,10 +292,12 @@ class PulseTemplateRule:
             if not self.started:
                 if impulse > thr and force - self.baseline > p.start_force and self._rest_t >= p.rest_s:
                     self._begin(t, ACCELERATE)
-            elif dr > thr and r > margin:
+            elif dr > thr and r - self._r_ref > margin:
                 self._begin(t, ACCELERATE)
-            elif dr < -thr and r < -margin:
+            elif dr < -thr and r - self._r_ref < -margin:
                 self._begin(t, DECELERATE)
+            elif abs(dr) < 0.5 * thr:
+                self._r_ref = r   # where the residual stood before its rate rose (a slow offset is not a pulse)
             return self.code if self.started else CONSTANT
         v, rate = r * s, dr * s            # the active pulse's force and rate, in its own sense
         if self._first is not None:
