@@ -271,6 +271,7 @@ class PulseTemplateRule:
         thr = self.threshold
         a_step = self.step_force
         margin = max(p.onset_force, p.onset_share * a_step) if math.isfinite(a_step) else p.start_force
+        steep = max(0.5 * self.step_rate, thr) if math.isfinite(self.step_rate) else math.inf
         s = self._s
         if s:
             self._busy_t = t
@@ -292,9 +293,9 @@ class PulseTemplateRule:
             if not self.started:
                 if impulse > thr and force - self.baseline > p.start_force and self._rest_t >= p.rest_s:
                     self._begin(t, ACCELERATE)
-            elif dr > thr and r - self._r_ref > margin:
+            elif dr > thr and (r - self._r_ref > margin or (dr > steep and r - self._r_ref > 0.5 * margin)):
                 self._begin(t, ACCELERATE)
-            elif dr < -thr and r - self._r_ref < -margin:
+            elif dr < -thr and (r - self._r_ref < -margin or (dr < -steep and r - self._r_ref < -0.5 * margin)):
                 self._begin(t, DECELERATE)
             elif abs(dr) < 0.5 * thr:
                 self._r_ref = r   # where the residual stood before its rate rose (a slow offset is not a pulse)
