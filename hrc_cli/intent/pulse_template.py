@@ -68,6 +68,8 @@ class TemplateRuleParams(Settings, table="intent.template"):
     start_force: float = setting(2.0, unit="N", min=0.0, max=100.0, help="the push that starts the motion must reach this")
     onset_force: float = setting(0.3, unit="N", min=0.0, max=100.0, help="a pulse's residual must be this far past zero")
     onset_share: float = setting(0.5, min=0.0, max=2.0, help="... and this share of the person's push per step A")
+    steep: float = setting(0.7, min=0.0, max=10.0,
+                           help="a rise this steep (share of a one-step rise's steepest rate) needs half the onset margin")
     two_step: float = setting(1.5, above=1.0, max=10.0,
                               help="a pulse whose residual rate passes this many times a one-step rise's steepest is two steps")
     relax_drop: float = setting(0.15, above=0.0, max=0.9, help="an active pulse relaxes once it falls this share below its held force")
@@ -271,7 +273,7 @@ class PulseTemplateRule:
         thr = self.threshold
         a_step = self.step_force
         margin = max(p.onset_force, p.onset_share * a_step) if math.isfinite(a_step) else p.start_force
-        steep = max(0.5 * self.step_rate, thr) if math.isfinite(self.step_rate) else math.inf
+        steep = max(p.steep * self.step_rate, thr) if math.isfinite(self.step_rate) else math.inf
         s = self._s
         if s:
             self._busy_t = t
