@@ -21,7 +21,9 @@ is shorter). ``A`` and the one-step rate follow later pulses within +-40 % of th
   filtered contribution of the model); its rate is ``dr = df - d model``.
 * **Onset.** With no active pulse, one begins when ``|dr|`` passes the rate threshold (``max(min_rate,
   rate_sigmas x`` the robust SD of the rate noise at rest and then in motion, as the ``level`` rule)
-  with ``r`` on the same side by ``max(onset_force, onset_share A)``. The first pulse calibrates
+  with ``r`` on the same side, by ``max(onset_force, onset_share A)`` past where it stood before its
+  rate rose (a slow coupling offset is not a pulse), or by half that when the rate passes ``steep``
+  x the one-step rise's steepest (a fast push is read early). The first pulse calibrates
   however the motion began (the loop may start it on the classifier's own phase).
 * **What a relaxation can explain is never the opposite pulse.** Once the active pulse falls
   ``relax_drop`` below its held force it relaxes: its progress ``u`` follows the data
