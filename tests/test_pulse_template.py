@@ -98,3 +98,15 @@ def test_a_pulse_that_never_relaxes_joins_the_baseline():
     codes, rule = _run(f, t)
     assert _at(codes, t, 3.9) in (0, 1)   # a step up once (at most: clamped), never a pull
     assert rule.baseline == pytest.approx(6.0, abs=1.5)
+
+
+def test_the_rule_is_registered_and_built_with_its_table():
+    from hrc_cli.intent import RULES
+    from hrc_cli.intent.impulse import ImpulseParams
+    from hrc_cli.sessions.impulse import make_rule
+
+    assert "template" in RULES.names()
+    params = replace(ImpulseParams(), template=replace(TemplateRuleParams(), relax_s=0.4))
+    rule = make_rule("template", params)
+    assert isinstance(rule, PulseTemplateRule) and rule.relax == 0.4
+    assert make_rule("paper", params) is None
