@@ -3,18 +3,18 @@
 Part 1 — ``--people`` simulated people of the profile's ``[population]`` (docs/operator.md; person K
 with session seed K) through the full MuJoCo session (``hrc collaborate --intent impulse --operators
 N``: the impedance-coupled hand with tremor, motor noise and delay, and its communicative push / pull
-pulses, docs/intent-impulse.md), once per rule (``level``, the default, and ``paper``, Eq. 11 as
-written), on the same people. Printed per rule: the median / min / max over the people of segment
+pulses, docs/intent-impulse.md), once per rule (``template``, the default, ``level`` and ``paper``,
+Eq. 11 as written), on the same people. Printed per rule: the median / min / max over the people of segment
 accuracy, delay p50 / p95 / max and the Hausdorff distance to the intended path, against the bars
 of issue 15 (segments >= 95 %, p95 delay <= 150 ms, Hausdorff <= 1 mm).
 
 Part 2 — per-sample cost of the product's code path on a recorded session (person 0's run of part
 1: its ``/tcp/wrench``, ``/tcp/twist`` and ``/reference/pose``): ``ImpulseClassifier.update`` (Kalman
-on 6 axes + Eq. 11 + phases) and ``PulseLevelRule.update`` on top, target <= 20 µs median, side by
+on 6 axes + Eq. 11 + phases) and the profile's rule (``PulseTemplateRule.update``) on top, target <= 20 µs median, side by
 side with the textbook numpy Kalman filter (12-state matrices, filterpy's equations) doing only the
 filtering, in the same process.
 
-Usage: python bench/bench_impulse.py [--people 20] [--rules level,paper]
+Usage: python bench/bench_impulse.py [--people 20] [--rules template,level,paper]
 """
 
 from __future__ import annotations
@@ -60,9 +60,14 @@ def print_population(rule: str, summary: dict) -> None:
 
 
 def recorded_cost(recording: Path) -> np.ndarray:
-    """µs per sample of ImpulseClassifier.update + PulseLevelRule.update on a recorded session."""
-    from hrc_cli.intent.impulse import ImpulseClassifier, ImpulseParams, _resample, path_tangents
-    from hrc_cli.intent.pulse_level import PulseLevelRule
+    """µs per sample of ImpulseClassifier.update + the profile's rule's update on a recorded session."""
+    from hrc_cli.intent.impulse import (
+        ImpulseClassifier,
+        ImpulseParams,
+        _resample,
+        make_level_rule,
+        path_tangents,
+    )
     from hrc_cli.io.recording import read_recording
 
     rec = read_recording(recording)
@@ -72,7 +77,8 @@ def recorded_cost(recording: Path) -> np.ndarray:
     vel = _resample(np.asarray(vs.t, float), np.asarray(vs.lin, float), t).tolist()
     tangent = path_tangents(_resample(np.asarray(ref.t, float), np.asarray(ref.pos, float), t)).tolist()
     params = ImpulseParams.from_profile(load_profile(PROFILE))
-    clf, rule = ImpulseClassifier(params), PulseLevelRule(params.level)
+    clf, rule = ImpulseClassifier(params), make_level_rule(params)
+    assert rule is not None, "the profile's [intent] rule has no level rule"
 
     class Row:
         __slots__ = ("lin_vel", "t", "wrench")
@@ -146,7 +152,7 @@ def cost_alternatives(n: int = 5000) -> dict[str, np.ndarray]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--people", type=int, default=20)
-    ap.add_argument("--rules", default="level,paper", help="comma-separated rules, each on the same people")
+    ap.add_argument("--rules", default="template,level,paper", help="comma-separated rules, each on the same people")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         first_run = None
@@ -160,7 +166,7 @@ def main() -> int:
         cost = recorded_cost(first_run)
     print("\n[2] per-sample cost (µs) on person 0's recorded session, same process")
     print(f"{'':<62} {'median':>7} {'p99':>7}")
-    print(f"{'ImpulseClassifier.update + PulseLevelRule.update':<62} {np.median(cost):>7.2f} {np.percentile(cost, 99):>7.2f}"
+    print(f"{'ImpulseClassifier.update + PulseTemplateRule.update':<62} {np.median(cost):>7.2f} {np.percentile(cost, 99):>7.2f}"
           f"  [target <= 20 µs median: {'met' if np.median(cost) <= 20 else 'NOT met'}]")
     for name, c in cost_alternatives().items():
         print(f"{name:<62} {np.median(c):>7.2f} {np.percentile(c, 99):>7.2f}  (ratio {np.median(c) / np.median(cost):.1f}x)")

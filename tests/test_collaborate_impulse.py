@@ -38,7 +38,7 @@ def test_curved_scenario_run(run_dir):
     # the paper's curved transport: 3 accelerate, 8 decelerate, 7 constant intentions
     codes = [s["code"] for s in run["per_segment"]]
     assert (codes.count(1), codes.count(-1), codes.count(0)) == (3, 8, 7)
-    assert summary["rule"] == "level"
+    assert summary["rule"] == "template"
     # the arm follows the stitched path (the profile's compliance is off): only servo tracking is left
     assert summary["hausdorff_reference_max_m"] < 0.001
     # Eq. 13 to the path the person intended, matched within settle_s in time: the headline number
@@ -292,4 +292,4 @@ def test_rule_option_selects_the_papers_rule_and_rejects_a_misspelling(tmp_path)
     from hrc_cli.intent.impulse import ImpulseParams
     from hrc_cli.io.profiles import load_profile
 
-    assert ImpulseParams.from_profile(load_profile("curtain-wall-intent")).rule == "level"
+    assert ImpulseParams.from_profile(load_profile("curtain-wall-intent")).rule == "template"

@@ -69,7 +69,7 @@ def eq11(v_df: float, v_f: float, impulse_threshold: float, force_threshold: flo
 class ImpulseParams(Settings, table="intent"):
     """``[intent]`` thresholds of the classifier (SI units) and the ``[intent.kalman]`` noise parameters."""
 
-    rule: str = setting("level", choices=RULES.names(),
+    rule: str = setting("template", choices=RULES.names(),
                         help="paper: Eq. 11 as written; level: the speed level from push / pull pulses "
                              "(hrc_cli.intent.pulse_level); template: the same, read against a template of "
                              "the person's pulse (hrc_cli.intent.pulse_template)")
