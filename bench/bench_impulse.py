@@ -10,7 +10,7 @@ of issue 15 (segments >= 95 %, p95 delay <= 150 ms, Hausdorff <= 1 mm).
 
 Part 2 — per-sample cost of the product's code path on a recorded session (person 0's run of part
 1: its ``/tcp/wrench``, ``/tcp/twist`` and ``/reference/pose``): ``ImpulseClassifier.update`` (Kalman
-on 6 axes + Eq. 11 + phases) and the profile's rule (``PulseTemplateRule.update``) on top, target <= 20 µs median, side by
+on 6 axes + Eq. 11 + phases) and the profile's ``[intent] rule`` (``template``: ``PulseTemplateRule.update``) on top, target <= 20 µs median, side by
 side with the textbook numpy Kalman filter (12-state matrices, filterpy's equations) doing only the
 filtering, in the same process.
 
@@ -166,7 +166,7 @@ def main() -> int:
         cost = recorded_cost(first_run)
     print("\n[2] per-sample cost (µs) on person 0's recorded session, same process")
     print(f"{'':<62} {'median':>7} {'p99':>7}")
-    print(f"{'ImpulseClassifier.update + PulseTemplateRule.update':<62} {np.median(cost):>7.2f} {np.percentile(cost, 99):>7.2f}"
+    print(f"{'ImpulseClassifier.update + the profile rule update':<62} {np.median(cost):>7.2f} {np.percentile(cost, 99):>7.2f}"
           f"  [target <= 20 µs median: {'met' if np.median(cost) <= 20 else 'NOT met'}]")
     for name, c in cost_alternatives().items():
         print(f"{name:<62} {np.median(c):>7.2f} {np.percentile(c, 99):>7.2f}  (ratio {np.median(c) / np.median(cost):.1f}x)")
