@@ -110,17 +110,3 @@ def test_the_rule_is_registered_and_built_with_its_table():
     rule = make_rule("template", params)
     assert isinstance(rule, PulseTemplateRule) and rule.relax == 0.4
     assert make_rule("paper", params) is None
-
-
-@pytest.mark.parametrize("noise", [0.0, 0.3])
-def test_a_pull_made_while_the_last_pull_relaxes_is_read_above_its_template(noise):
-    """A second pull that begins 0.1 s into the first pull's relaxation hardly rises above the fall's
-    lowest point (the two overlap), but well above where the first pull's template would be by then."""
-    t = np.arange(0.0, 4.0, DT)
-    f = _pulse(t, 0.6, 8.0) - _pulse(t, 1.6, 8.0) - _pulse(t, 1.6 + RISE + HOLD + 0.1, 8.0)
-    codes, _ = _run(f, t, noise=noise)
-    assert _at(codes, t, 1.9) == 0                       # the first pull: one step down
-    assert _at(codes, t, 2.3) == -1                      # the second, within 0.2 s of its start
-    assert _at(codes, t, 3.9) == -1                      # and its relaxation is not a push
-    trough, _ = _run(f, t, replace(TemplateRuleParams(), rise_from="trough"), noise=noise)
-    assert _at(trough, t, 2.3) == 0                      # read from the trough, it is missed

@@ -34,11 +34,7 @@ is shorter). ``A`` and the one-step rate follow later pulses within +-40 % of th
   leaves what the relaxation can explain: the force passes the baseline by the onset margin while
   still falling past the rate threshold, or falls faster than the template allows (then the active pulse is frozen where its fall was last
   explained, its template continues from there, and the opposite pulse is the new active one). A new
-  rise by the onset margin while holding is the next pulse of the same sense; while relaxing, a rise
-  (``rate`` past the threshold) by the onset margin above where the relaxation's template would be by
-  now, continued from its last falling sample, and by half the margin above the fall's lowest point
-  (``rise_from = "template"``; ``"trough"``: the full margin above the lowest point): a pulse that
-  begins while the last one relaxes overlaps its fall and hardly rises above that lowest point.
+  rise by the onset margin while holding or relaxing is the next pulse of the same sense.
 * **Two steps.** A pulse whose residual *rate* passes ``two_step`` x the one-step rise's steepest
   while it rises is two steps: a two-step change pushes twice as hard over the same rise, and the
   hand's coupling force, which adds to a pulse's size, hardly adds to its rate.
@@ -86,9 +82,6 @@ class TemplateRuleParams(Settings, table="intent.template"):
     relax_s: float = setting(0.3, unit="s", above=0.0, max=2.0, help="template relaxation until the first pulse sets it (a choice)")
     learn: bool = setting(True, help="calibrate the template (A, rise, hold, relaxation) on the first pulse; false: keep the settings")
     baseline_s: float = setting(0.3, unit="s", above=0.0, max=10.0, help="time constant of the baseline (residual between pulses)")
-    rise_from: str = setting("template", choices=("template", "trough"),
-                             help="a same-sense pulse during a relaxation rises by the onset margin above: template, "
-                                  "the relaxation's template continued from its last fall; trough, its lowest point")
     max_pulse_s: float = setting(1.5, unit="s", above=0.0, max=10.0, help="an active pulse not relaxed after this long joins the baseline")
 
 
@@ -200,7 +193,6 @@ class PulseTemplateRule:
         self._peak = self._held = self._rate_peak = 0.0
         self._trough = math.inf
         self._u, self._u_ok, self._t_ok = 0.0, 0.0, t
-        self._u_fall, self._t_fall = 0.0, t
         if self._pulses == 0:
             self._first = []                # the first pulse calibrates the template (however the motion began)
         self._pulses += 1
@@ -337,8 +329,7 @@ class PulseTemplateRule:
             elif v < (1.0 - p.relax_drop) * self._held and rate < -thr:
                 self._phase = RELAXING
                 self._u = self._u_ok = self._u_in = min_jerk_inverse(1.0 - v / self._held)
-                self._t_ok = self._t_in = self._t_fall = t
-                self._u_fall = self._u
+                self._t_ok = self._t_in = t
                 self._t35 = self._t75 = -math.inf
                 self._trough = v
         else:
@@ -355,26 +346,14 @@ class PulseTemplateRule:
             self._trough = min(self._trough, v)
             if -rate <= fast * bound + thr:
                 self._u_ok, self._t_ok = u, t                      # still what its relaxation explains
-                if rate < 0.0:
-                    self._u_fall, self._t_fall = u, t              # ... and still falls
-            if p.rise_from == "template":   # past where its relaxation would be by now, had it gone on alone,
-                # and a rise of its own (half the margin; a fall that stalls on a coupling offset is no pulse)
-                ref = max(a * (1.0 - min_jerk(self._u_fall + (t - self._t_fall) / self.relax)),
-                          self._trough - 0.5 * margin)
-            else:
-                ref = self._trough
             if v < -margin and rate < -thr:
                 self._freeze(t, 1.0, t)                            # relaxed past the baseline: the opposite pulse
                 self._begin(t, -s)
             elif -rate > fast * bound + thr:
                 self._freeze(t, self._u_ok, self._t_ok)            # faster than it relaxes: the opposite pulse
                 self._begin(t, -s)
-            elif rate > thr and v > ref + margin:
-                # a new rise: the next pulse of the same sense (a relaxation it overlaps hides part of it)
-                if p.rise_from == "template":
-                    self._freeze(t, self._u_fall, self._t_fall)
-                else:
-                    self._freeze(t, self._u_ok, self._t_ok)
+            elif rate > thr and v > self._trough + margin:
+                self._freeze(t, self._u_ok, self._t_ok)            # a new rise: the next pulse of the same sense
                 self._begin(t, s)
             elif u >= 0.98:
                 # relaxed alone (the filter's overshoot stays in the model): a clean relaxation times L
