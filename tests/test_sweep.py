@@ -349,3 +349,14 @@ def test_figure_axes_carry_units():
     assert axis_label("final.deviation_max_mm") == "final.deviation_max_mm (mm)"
     assert axis_label("detection_delay_p95_s") == "detection_delay_p95_s (s)"
     assert axis_label("seed") == "seed" and axis_label("segment_accuracy") == "segment_accuracy"
+
+
+def test_figures_of_equal_values_over_seeds(tmp_path):
+    """Three seeds with the same value 0.7: their mean is an ulp above it, and the spread is zero, not
+    a negative error bar (matplotlib refuses one, which ended a 72-cell sweep in an internal error)."""
+    from hrc_cli.sweep.results import write_figures
+
+    rows = [{"status": "ok", "seed": s, "intent.rule": r, "segment_accuracy": 0.7}
+            for s in range(3) for r in ("template", "level")]
+    paths = write_figures(tmp_path, {"seed": [0, 1, 2], "intent.rule": ["template", "level"]}, ["segment_accuracy"], rows)
+    assert len(paths) == 2 and all(p.stat().st_size > 0 for p in paths)

@@ -151,8 +151,8 @@ def write_figures(out: Path, axes: Mapping[str, Sequence[Any]], metrics: Sequenc
                     if y.size:
                         xs.append(xs_of[s])
                         mean.append(y.mean())
-                        lo.append(y.mean() - y.min())
-                        hi.append(y.max() - y.mean())
+                        lo.append(max(y.mean() - y.min(), 0.0))  # equal values: the mean may be an ulp off
+                        hi.append(max(y.max() - y.mean(), 0.0))
                         ax.plot([xs_of[s]] * y.size, y, ".", color="0.6", ms=4)
                 if xs:
                     ax.errorbar(xs, mean, yerr=[lo, hi], marker="o", capsize=3, label=label or None)
