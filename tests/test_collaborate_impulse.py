@@ -70,6 +70,21 @@ def test_report_of_the_run_and_of_its_recording(run_dir, tmp_path):
     assert (tmp_path / "run-00-intention.png").exists()
 
 
+def test_report_replays_a_recording_with_the_rule_its_run_used(tmp_path):
+    """A run with ``--rule level`` (the profile says template): the recording names its rule, and the
+    offline replay uses it, so it reproduces the loop's estimate (with the profile's rule it would not)."""
+    from tests.conftest import run_hrc_here
+
+    proc = run_hrc_here("collaborate", "--driver", "sim", "--profile", "curtain-wall-intent", "--intent", "impulse",
+                        "--rule", "level", "--runs", "1", "--seed", "3", "-o", str(tmp_path / "run"), "--json")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    proc = run_hrc_here("report", str(tmp_path / "run" / "run-00.mcap"), "-o", str(tmp_path / "rep"), "--json")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    sec = json.loads(proc.stdout)["sections"]["intention timeline"]
+    assert sec["rule"] == "level"
+    assert sec["agreement_with_recorded_estimate"] > 0.99
+
+
 def test_bad_intent_key_is_one_line_exit_2(tmp_path):
     from tests.conftest import REPO, run_hrc_here
 

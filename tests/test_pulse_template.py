@@ -102,11 +102,12 @@ def test_a_pulse_that_never_relaxes_joins_the_baseline():
 
 def test_the_rule_is_registered_and_built_with_its_table():
     from hrc_cli.intent import RULES
-    from hrc_cli.intent.impulse import ImpulseParams
-    from hrc_cli.sessions.impulse import make_rule
+    from hrc_cli.intent.impulse import ImpulseParams, make_level_rule
+    from hrc_cli.intent.pulse_level import PulseLevelRule
 
     assert "template" in RULES.names()
     params = replace(ImpulseParams(), template=replace(TemplateRuleParams(), relax_s=0.4))
-    rule = make_rule("template", params)
+    rule = make_level_rule(replace(params, rule="template"))
     assert isinstance(rule, PulseTemplateRule) and rule.relax == 0.4
-    assert make_rule("paper", params) is None
+    assert isinstance(make_level_rule(replace(params, rule="level")), PulseLevelRule)
+    assert make_level_rule(replace(params, rule="paper")) is None

@@ -47,8 +47,8 @@ from hrc_cli.config import Section, Settings, setting
 from hrc_cli.errors import DeviceError, InputError
 from hrc_cli.intent import RULES
 from hrc_cli.intent.kalman import KalmanParams, WrenchKalman
-from hrc_cli.intent.pulse_level import LevelRuleParams, PulseLevelRule
-from hrc_cli.intent.pulse_template import PulseTemplateRule, TemplateRuleParams
+from hrc_cli.intent.pulse_level import LevelRule, LevelRuleParams
+from hrc_cli.intent.pulse_template import TemplateRuleParams
 
 ACCELERATE, CONSTANT, DECELERATE = 1, 0, -1
 NAMES = {ACCELERATE: "accelerate", CONSTANT: "constant", DECELERATE: "decelerate"}
@@ -288,13 +288,11 @@ def classify_series(
             "impulse": impulse, "speed": speed, "counters": clf.counters()}
 
 
-def make_level_rule(params: ImpulseParams) -> PulseLevelRule | PulseTemplateRule | None:
-    """The rule that turns the force and impulse along the path into the level (None: Eq. 11 itself)."""
-    if params.rule == "level":
-        return PulseLevelRule(params.level)
-    if params.rule == "template":
-        return PulseTemplateRule(params.template, params.kalman)
-    return None
+def make_level_rule(params: ImpulseParams) -> LevelRule | None:
+    """``params.rule``'s rule (:data:`hrc_cli.intent.RULES`), which turns the force and impulse along
+    the path into the level; None: Eq. 11 itself (``paper``)."""
+    rule: LevelRule | None = RULES.get(params.rule)(params)
+    return rule
 
 
 def _resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray) -> np.ndarray:

@@ -38,7 +38,7 @@ class KalmanParams(Settings, table="intent.kalman"):
     p0_rate: float = setting(400.0, unit="(N/s)²", min=1e-12, help="initial variance of the force-rate state")
 
 
-class _Cov:
+class SharedCovariance:
     """One shared 2×2 covariance ``[[a, b], [b, c]]`` for a group of axes; returns the gains."""
 
     __slots__ = ("a", "b", "c", "p0_rate", "p0_value", "q", "r")
@@ -73,8 +73,8 @@ class WrenchKalman:
 
     def __init__(self, params: KalmanParams | None = None) -> None:
         self.params = p = params or KalmanParams()
-        self._cf = _Cov(p.q_force, p.r_force, p.p0_force, p.p0_rate)
-        self._ct = _Cov(p.q_torque, p.r_torque, p.p0_force * p.r_torque / p.r_force, p.p0_rate * p.r_torque / p.r_force)
+        self._cf = SharedCovariance(p.q_force, p.r_force, p.p0_force, p.p0_rate)
+        self._ct = SharedCovariance(p.q_torque, p.r_torque, p.p0_force * p.r_torque / p.r_force, p.p0_rate * p.r_torque / p.r_force)
         self.reset()
 
     def reset(self) -> None:

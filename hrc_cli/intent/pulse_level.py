@@ -69,7 +69,36 @@ def robust_sd(values: list[float]) -> float:
     return 1.4826 * dev[len(dev) // 2]
 
 
-class PulseLevelRule:
+class LevelRule:
+    """What every rule that keeps the speed level as a state shares: the level, its one-step move, and
+    :meth:`read` (the filtered wrench along the path, then :meth:`update`, which each rule defines)."""
+
+    level: int
+    started: bool
+    _steps: int
+
+    @property
+    def code(self) -> int:
+        return self.level
+
+    def _step(self, sign: int) -> None:
+        self.level = max(DECELERATE, min(ACCELERATE, self.level + sign))
+        self._steps += 1
+
+    def update(self, t: float, force: float, impulse: float, moving: bool) -> int:
+        raise NotImplementedError
+
+    def read(self, t: float, filtered: tuple[Any, Any], tangent: Any, moving: bool) -> tuple[int, float, float]:
+        """One sample from the Kalman filter's ``(wrench, rate)`` (``ImpulseClassifier.filtered``), projected
+        on the path ``tangent`` (a pull that slows the panel keeps its sign): ``(code, force, impulse)``.
+        The loop (``hrc_cli.sessions.impulse``) and the offline replay (``classify_series``) both call this."""
+        (x, d), u = filtered, tangent
+        f = u[0] * x[0] + u[1] * x[1] + u[2] * x[2]
+        df = u[0] * d[0] + u[1] * d[1] + u[2] * d[2]
+        return self.update(t, f, df, moving), f, df
+
+
+class PulseLevelRule(LevelRule):
     """Streaming: ``update(t, force, impulse, moving) -> intention code`` (see the module)."""
 
     def __init__(self, params: LevelRuleParams | None = None) -> None:
@@ -94,14 +123,6 @@ class PulseLevelRule:
         self._steps = 0
         self._rising = False
 
-    @property
-    def code(self) -> int:
-        return self.level
-
-    def _step(self, sign: int) -> None:
-        self.level = max(DECELERATE, min(ACCELERATE, self.level + sign))
-        self._steps += 1
-
     def _begin(self, t: float, sign: int) -> None:
         self._pulse, self._pulse_t, self._pulse_base = sign, t, self.baseline
         self._peak, self._steps, self._rising = 0.0, 0, True
@@ -114,15 +135,6 @@ class PulseLevelRule:
             self.step_force = per if not math.isfinite(self.step_force) else 0.5 * (self.step_force + per)
         self._pulse = 0
         self.baseline = f
-
-    def read(self, t: float, filtered: tuple[Any, Any], tangent: Any, moving: bool) -> tuple[int, float, float]:
-        """One sample from the Kalman filter's ``(wrench, rate)`` (``ImpulseClassifier.filtered``), projected
-        on the path ``tangent`` (a pull that slows the panel keeps its sign): ``(code, force, impulse)``.
-        The loop (``hrc_cli.sessions.impulse``) and the offline replay (``classify_series``) both call this."""
-        (x, d), u = filtered, tangent
-        f = u[0] * x[0] + u[1] * x[1] + u[2] * x[2]
-        df = u[0] * d[0] + u[1] * d[1] + u[2] * d[2]
-        return self.update(t, f, df, moving), f, df
 
     def update(self, t: float, force: float, impulse: float, moving: bool) -> int:
         """One sample: time (s), ``force`` t·f_H (N), ``impulse`` t·df_H (N/s) along the path tangent,
@@ -182,3 +194,8 @@ class PulseLevelRule:
               or t - self._pulse_t > p.max_pulse_s):
             self._end(force)                   # relaxed and settled (or never relaxes): a new baseline
         return self.code if self.started else CONSTANT
+
+
+def level_rule(params: Any) -> PulseLevelRule:
+    """The ``level`` rule of an ``[intent]`` table (``ImpulseParams``): :data:`hrc_cli.intent.RULES`."""
+    return PulseLevelRule(params.level)

@@ -49,8 +49,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from hrc_cli.config import Settings, setting
-from hrc_cli.intent.kalman import KalmanParams, _Cov
-from hrc_cli.intent.pulse_level import robust_sd
+from hrc_cli.intent.kalman import KalmanParams, SharedCovariance
+from hrc_cli.intent.pulse_level import LevelRule, robust_sd
 
 ACCELERATE, CONSTANT, DECELERATE = 1, 0, -1
 RISING, HOLDING, RELAXING = 0, 1, 2
@@ -140,13 +140,13 @@ class _Frozen:
         return self.a * (1.0 - min_jerk(u)), -self.a * min_jerk_rate(u) / self.relax
 
 
-class PulseTemplateRule:
+class PulseTemplateRule(LevelRule):
     """Streaming: ``update(t, force, impulse, moving) -> intention code`` (see the module)."""
 
     def __init__(self, params: TemplateRuleParams | None = None, kalman: KalmanParams | None = None) -> None:
         self.p = params or TemplateRuleParams()
         k = kalman or KalmanParams()
-        self._cov = _Cov(k.q_force, k.r_force, k.p0_force, k.p0_rate)
+        self._cov = SharedCovariance(k.q_force, k.r_force, k.p0_force, k.p0_rate)
         self.reset()
 
     def reset(self) -> None:
@@ -174,18 +174,6 @@ class PulseTemplateRule:
         self._clean = 0                     # clean relaxations that timed L
         self._r_ref = 0.0
 
-    @property
-    def code(self) -> int:
-        return self.level
-
-    def read(self, t: float, filtered: tuple[Any, Any], tangent: Any, moving: bool) -> tuple[int, float, float]:
-        """As :meth:`PulseLevelRule.read <hrc_cli.intent.pulse_level.PulseLevelRule.read>`: the Kalman
-        filter's ``(wrench, rate)`` projected on the path ``tangent``; ``(code, force, impulse)``."""
-        (x, d), u = filtered, tangent
-        f = u[0] * x[0] + u[1] * x[1] + u[2] * x[2]
-        df = u[0] * d[0] + u[1] * d[1] + u[2] * d[2]
-        return self.update(t, f, df, moving), f, df
-
     # --- the active pulse -------------------------------------------------------------------------
 
     def _begin(self, t: float, sign: int) -> None:
@@ -197,10 +185,6 @@ class PulseTemplateRule:
             self._first = []                # the first pulse calibrates the template (however the motion began)
         self._pulses += 1
         self._step(sign)
-
-    def _step(self, sign: int) -> None:
-        self.level = max(DECELERATE, min(ACCELERATE, self.level + sign))
-        self._steps += 1
 
     def _freeze(self, t: float, u0: float, t_r: float, filtered: tuple[float, float] | None = None) -> None:
         """The active pulse stops following the data: its template from progress ``u0`` at ``t_r`` on.
@@ -370,3 +354,8 @@ class PulseTemplateRule:
             self.baseline += r
             self._freeze(t, 1.0, t)
         return self.code if self.started else CONSTANT
+
+
+def template_rule(params: Any) -> PulseTemplateRule:
+    """The ``template`` rule of an ``[intent]`` table (``ImpulseParams``): :data:`hrc_cli.intent.RULES`."""
+    return PulseTemplateRule(params.template, params.kalman)

@@ -179,9 +179,12 @@ def recording_section(rec: Any, *, ui: Ui, out_dir: Path | None, options: Mappin
     """The intention timeline the streaming classifier infers from a recording (``hrc report REC.mcap``).
 
     Skipped (None) when the recording has no wrench or twist topic — a teach recording of the hand
-    alone, for instance. Thresholds from ``--profile`` (``[intent]``), else from the profile named in
-    the recording's metadata, else the defaults.
+    alone, for instance. Thresholds and rule from ``--profile`` (``[intent]``), else from the profile
+    named in the recording's metadata with the rule the run used (its metadata's ``rule``), else the defaults.
     """
+    from dataclasses import replace
+
+    from hrc_cli.intent import RULES
     from hrc_cli.intent.impulse import PHASES, ImpulseParams, classify_recording
     from hrc_cli.io.profiles import load_profile
 
@@ -189,11 +192,16 @@ def recording_section(rec: Any, *, ui: Ui, out_dir: Path | None, options: Mappin
     if "/tcp/wrench" not in streams or "/tcp/twist" not in streams:
         return None
     profile = options.get("profile") if isinstance(options, Mapping) else None
-    if profile is None:  # the profile the recording was made with, when it is still there
-        recorded = (getattr(rec, "metadata", None) or {}).get("profile")
+    meta = getattr(rec, "metadata", None) or {}
+    rule = None
+    if profile is None:  # the profile the recording was made with, when it is still there, and its run's rule
+        recorded = meta.get("profile")
         if recorded and Path(recorded).exists():
             profile = recorded
+        rule = meta.get("rule") if meta.get("rule") in RULES else None  # --rule may have overridden the profile's
     params = ImpulseParams.from_profile(load_profile(profile)) if profile is not None else ImpulseParams()
+    if rule is not None:
+        params = replace(params, rule=rule)
     out = classify_recording(rec, params)
     t, code = out["t"], out["intention"]
     changes = int(np.count_nonzero(np.diff(code))) if code.size > 1 else 0
@@ -208,7 +216,7 @@ def recording_section(rec: Any, *, ui: Ui, out_dir: Path | None, options: Mappin
         except (KeyError, ValueError):
             truth = None
     result: dict[str, Any] = {
-        "profile": str(profile) if profile is not None else None,
+        "profile": str(profile) if profile is not None else None, "rule": params.rule,
         "samples": int(t.size), "changes": changes, "time_share": share, **out["counters"],
         "phases": {name: int(np.sum(out["phase"] == i)) for i, name in enumerate(PHASES)},
     }

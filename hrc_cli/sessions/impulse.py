@@ -32,8 +32,7 @@ from hrc_cli.config import Section, Settings, setting
 from hrc_cli.drivers.world import World
 from hrc_cli.errors import HrcError, InputError
 from hrc_cli.intent.impulse import ACCELERATE, PHASE_CODE, ImpulseClassifier, ImpulseParams, make_level_rule
-from hrc_cli.intent.pulse_level import PulseLevelRule
-from hrc_cli.intent.pulse_template import PulseTemplateRule
+from hrc_cli.intent.pulse_level import LevelRule
 from hrc_cli.intent.scoring import delay_stats, score
 from hrc_cli.motion.stitch import CONSTANT, Stitcher, StitchParams, speed_trajectories
 from hrc_cli.sessions import SessionArgs
@@ -134,7 +133,7 @@ class IntentDriver:
     """
 
     def __init__(self, classifier: ImpulseClassifier, stitcher: Stitcher,
-                 rule: PulseLevelRule | PulseTemplateRule | None = None) -> None:
+                 rule: LevelRule | None = None) -> None:
         self.clf = classifier
         self.st = stitcher
         self.rule = rule  # None: Eq. 11 as written (the paper's rule)
@@ -194,11 +193,6 @@ class IntentDriver:
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: np.asarray(v) for k, v in self.rows.items()}
-
-
-def make_rule(rule: str, params: ImpulseParams) -> PulseLevelRule | PulseTemplateRule | None:
-    """The rule that turns the classifier's force and impulse into the intention (None: Eq. 11 itself)."""
-    return make_level_rule(replace(params, rule=rule))
 
 
 def _approach(arm: Any, limits: Any, pos: np.ndarray, quat: np.ndarray, payload: Any = None) -> None:
@@ -313,7 +307,9 @@ def run(args: SessionArgs) -> dict[str, Any]:
 
         ui.warn(escape(f"{profile.path} has no [intent] table: paper defaults (see profiles/curtain-wall-intent.toml)"))
     params = ImpulseParams.from_profile(profile)
-    rule = params.rule if args.rule is None else args.rule
+    if args.rule is not None:  # --rule: the classifier, the loop and the recording's metadata all see it
+        params = replace(params, rule=args.rule)
+    rule = params.rule
     cfg = IntentConfig.from_profile(profile)
     world = open_world(args.driver, profile, seed=args.seed, task=args.task, host=args.host, ft=args.ft)
     dmp, skill_source = load_dmp(args, world)
@@ -346,10 +342,10 @@ def run(args: SessionArgs) -> dict[str, Any]:
                 _approach(arm, limits, start, start_quat, payload)  # again if the driver went home ([sim] reset_on_episode)
                 clf = ImpulseClassifier(params)
                 stitcher.reset()
-                drv = IntentDriver(clf, stitcher, make_rule(rule, params))
+                drv = IntentDriver(clf, stitcher, make_level_rule(params))
                 path = out / f"run-{i:02d}.mcap"
                 meta = {"mode": "impulse", "profile": portable_path(profile.path), "driver": args.driver, "seed": str(args.seed),
-                        "run": str(i), "scenario": scenario, "skill": skill_source}
+                        "run": str(i), "scenario": scenario, "skill": skill_source, "rule": rule}
                 with RecordingWriter(path, metadata=meta, background=paced(args.driver, args.realtime),
                                      time_base=time_base_for(args.driver), live=args.live) as rec:
                     loop = ControlLoop(arm, limits, mode="servo", recorder=rec, speed_scaling=drv.observe,
