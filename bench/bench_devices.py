@@ -271,16 +271,19 @@ def bench_faults() -> None:
             rows.append((name, "servoStop", cmd_host_t(fake, "SERVO_STOP") - t_sig, cmd_host_t(fake, "STOP_SCRIPT") - t_sig,
                          proc.returncode, "terminate called" in err))
             fake.stop()
-        fake = start_fake(tmp, "--script-start-delay", "0.5", version=ESERIES)
-        proc = run(tmp, fake, skill, prof, tmp / "f.mcap")
-        until(lambda: fake.event("script") is not None, proc)
-        time.sleep(0.05)
-        t_sig = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        proc.communicate(timeout=30)
-        time.sleep(0.2)
-        rows.append(("SIGINT at start-up", "stopScript", float("nan"), cmd_host_t(fake, "STOP_SCRIPT") - t_sig, proc.returncode, False))
-        fake.stop()
+        for name, sig in (("SIGINT at start-up", signal.SIGINT), ("SIGKILL at start-up", signal.SIGKILL)):
+            fake = start_fake(tmp, "--script-start-delay", "0.5", version=ESERIES)
+            proc = run(tmp, fake, skill, prof, tmp / "f.mcap")
+            until(lambda fake=fake: fake.event("script") is not None, proc)
+            time.sleep(0.05)
+            t_sig = time.monotonic()
+            proc.send_signal(sig)
+            proc.communicate(timeout=30)
+            time.sleep(0.7)  # past the script's start: the watcher stops it again
+            stops = [r["host_t"] for r in fake.records() if r.get("event") == "dashboard" and r.get("line") == "stop"]
+            rows.append((name, "dash. stop", (stops[0] - t_sig) if stops else float("nan"),
+                         cmd_host_t(fake, "STOP_SCRIPT") - t_sig, proc.returncode, False))
+            fake.stop()
         for hz in (10.0, 20.0):
             p2 = tmp / f"wd{hz:g}.toml"
             p2.write_text(FAULT_PROFILE + f"watchdog_hz = {hz}\n")

@@ -120,7 +120,19 @@ def test_two_quick_ctrl_c_and_one_during_shutdown_are_harmless(tmp_path, ci_prof
     assert not read_recording(out).recovered
 
 
+def _dashboard_stops(fake: FakeUr) -> list[float]:
+    return [r["host_t"] for r in fake.records() if r.get("event") == "dashboard" and r.get("line") == "stop"]
+
+
+def _program_running(fake: FakeUr) -> str:
+    from hrc_cli.drivers.ur_probe import query_dashboard
+    return query_dashboard(fake.host, ["running"])["running"]
+
+
 def test_ctrl_c_while_the_control_interface_starts_stops_the_script(tmp_path, ci_profile):
+    """ur_rtde's constructor holds the GIL until the script plays (here 1 s after the upload): the
+    watcher process sends the dashboard's stop before it could return, and keeps the script stopped
+    when it starts; hrc then closes what started and ends with one line."""
     fake = start_fake(tmp_path, "--script-start-delay", "1.0")  # ur_rtde's constructor waits for PLAYING
     try:
         proc = _replay(fake, tmp_path, ci_profile, tmp_path / "early.mcap")
@@ -128,12 +140,38 @@ def test_ctrl_c_while_the_control_interface_starts_stops_the_script(tmp_path, ci
         time.sleep(0.1)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
-        names = fake.names_once_logged("STOP_SCRIPT")
+        names = fake.names()
+        stops, uploaded = _dashboard_stops(fake), fake.event("script")["host_t"]
+        running = _program_running(fake)
     finally:
         fake.stop()
     assert proc.returncode == 1, err
     assert "interrupted by Ctrl+C" in _one_line(err)
-    assert "STOP_SCRIPT" in names and "SERVOL" not in names and "TEACH_MODE" not in names, names
+    assert stops and stops[0] < uploaded + 1.0, "the stop waited for the constructor"
+    assert running.endswith("false"), running
+    assert "SERVOL" not in names and "TEACH_MODE" not in names and "SET_WATCHDOG" not in names, names
+
+
+def test_sigkill_while_the_control_interface_starts_the_watcher_stops_the_script(tmp_path, ci_profile):
+    """Killed before the watchdog is set: nothing of hrc runs any more, and the script starts after the
+    kill; the watcher sees hrc's end of the pipe close and stops it."""
+    fake = start_fake(tmp_path, "--script-start-delay", "1.0")
+    try:
+        proc = _replay(fake, tmp_path, ci_profile, tmp_path / "killed-early.mcap")
+        _wait(lambda: fake.event("script") is not None, proc)
+        time.sleep(0.1)
+        proc.kill()
+        proc.communicate(timeout=30)
+        uploaded = fake.event("script")["host_t"]
+        deadline = time.monotonic() + 10
+        while not [t for t in _dashboard_stops(fake) if t > uploaded + 1.0] and time.monotonic() < deadline:
+            time.sleep(0.05)
+        stops, running = _dashboard_stops(fake), _program_running(fake)
+    finally:
+        fake.stop()
+    assert stops and stops[0] < uploaded + 1.0
+    assert [t for t in stops if t > uploaded + 1.0], "the script that started after the kill was not stopped"
+    assert running.endswith("false"), running
 
 
 def test_sigkill_mid_replay_the_controller_watchdog_stops_the_motion(tmp_path, ci_profile):

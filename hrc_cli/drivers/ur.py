@@ -53,7 +53,8 @@ from hrc_cli import signals
 from hrc_cli.config import Profile, Settings, setting
 from hrc_cli.drivers.base import Arm, ArmState, RobotModel, RobotParams, SafetyLimits, WrenchSensor
 from hrc_cli.drivers.calls import abandon, call_with_timeout
-from hrc_cli.drivers.ur_probe import SCRIPT_PORT, ProbeResult, port_open, probe
+from hrc_cli.drivers.ur_probe import DASHBOARD_PORT, SCRIPT_PORT, ProbeResult, port_open, probe
+from hrc_cli.drivers.ur_start_guard import dashboard_stop_on_signal
 from hrc_cli.errors import DeviceError, InputError, SafetyStop
 from hrc_cli.extras import install_hint
 from hrc_cli.motion import quaternion as qt
@@ -253,7 +254,9 @@ class UrArm(Arm):
                     hint="power on, release the brakes and clear any stop on the teach pendant",
                 )
             try:
-                with signals.deferred():  # the constructor uploads and starts the script: keep it to stop it
+                # the constructor uploads and starts the script, holding the GIL: a watcher process sends the
+                # dashboard's stop on a signal meanwhile, and the interface is kept to be closed after
+                with signals.deferred(), dashboard_stop_on_signal(host, DASHBOARD_PORT, cfg.connect_timeout_s):
                     self._rtde_c = rtde_control.RTDEControlInterface(host, rate)
             except RuntimeError as exc:
                 raise DeviceError(f"UR controller {host}: RTDE control interface: {exc}",

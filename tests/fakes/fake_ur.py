@@ -396,7 +396,7 @@ def dashboard_client(ctl: Controller, conn: socket.socket) -> None:
                 break
             else:
                 reply = replies.get(line, f"could not understand: '{line}'")
-            ctl.log({"event": "dashboard", "line": line})
+            ctl.log({"event": "dashboard", "line": line, "host_t": time.monotonic()})
             f.write(reply.encode() + b"\n")
     except OSError:
         pass
