@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -462,3 +463,69 @@ def test_state_quaternion_matches_the_quaternion_module_over_all_angles():
         q = arm.state().quat
         ref = qt.from_rotvec(rotvecs[k])
         assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12, (k, angles[k], q, ref)
+
+
+def test_servo_pose_held_orientation_sends_what_the_full_path_sends(monkeypatch):
+    """servo_pose reuses last period's rotation-vector factor where the orientation sent is the same
+    floats as the last one; the poses must equal those of the full path (the factor recomputed every
+    period) and quaternion.to_rotvec, through holds, turns, both signs of w, a quaternion of norm 2,
+    and speed and rotation clamps while the orientation is held or turns."""
+    from hrc_cli.drivers import ur
+    from hrc_cli.drivers.ur import UrConfig
+
+    class Receive:
+        def getTimestamp(self) -> float:
+            return 1.0
+
+        def getActualTCPPose(self) -> list[float]:
+            return [0.1, 0.2, 0.3, 0.0, 2.0, 0.5]
+
+        def getActualTCPSpeed(self) -> list[float]:
+            return [0.0] * 6
+
+        def getActualTCPForce(self) -> list[float]:
+            return [0.0] * 6
+
+    class Control:
+        def __init__(self) -> None:
+            self.sent: list[list[float]] = []
+
+        def servoL(self, pose: list[float], *args: float) -> bool:
+            self.sent.append(list(pose))
+            return True
+
+    atan2_calls = {"cached": 0, "full": 0}
+    caller = ["cached"]
+
+    def counted(y: float, x: float) -> float:
+        atan2_calls[caller[0]] += 1
+        return math.atan2(y, x)
+
+    monkeypatch.setattr(ur, "_atan2", counted)
+    arms = {}
+    for name in ("cached", "full"):
+        arm = arms[name] = UrArm(UrConfig(host="127.0.0.1"))
+        arm._rtde_r, arm._rtde_c = Receive(), Control()
+        q = arm.state().quat.copy()
+    rng = np.random.default_rng(5)
+    pos = np.array([0.1, 0.2, 0.3])
+    sent_qs, phases = [], []
+    for k in range(240):
+        phase = (k // 20) % 4  # 0, 2: held; 1: turning within the rotation limit; 3: beyond it (clamped)
+        if phase in (1, 3):
+            q = qt.normalize(qt.mul(qt.exp(rng.normal(0, 1e-4 if phase == 1 else 0.2, 3)), q))
+        pos = pos + rng.normal(0, 0.05 if k % 7 == 0 else 1e-4, 3)  # some targets beyond the speed limit
+        sent_q = -2.0 * q if k % 40 >= 30 else q  # the other sign of w, and a norm of 2
+        sent_qs.append(sent_q)
+        phases.append(phase)
+        for name, arm in arms.items():
+            caller[0] = name
+            if name == "full" and arm._cmd is not None:
+                arm._cmd = (*arm._cmd[:10], None)  # forget the factor: the full path every period
+            arm.servo_pose(pos, sent_q)
+    got, ref = np.array(arms["cached"]._rtde_c.sent), np.array(arms["full"]._rtde_c.sent)
+    assert np.array_equal(got, ref)
+    assert arms["cached"].clamped == arms["full"].clamped > 30
+    assert atan2_calls["full"] == 240 and atan2_calls["cached"] <= 240 - 30  # the held periods skip it
+    for k in range(60):  # before the first rotation clamp: the commanded orientation itself
+        np.testing.assert_allclose(got[k, 3:], qt.to_rotvec(qt.normalize(sent_qs[k])), atol=1e-12)

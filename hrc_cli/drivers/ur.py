@@ -74,7 +74,7 @@ RUNTIME_PLAYING = 2
 #: builds an ArmState (a named tuple) in one C call, without the Python-level ``__new__`` (state())
 _new_state = tuple.__new__
 # the per-period path's functions as module globals (one lookup each, bench_devices.py)
-_ND, _sqrt, _tan, _sin, _cos, _atan2, _INF = np.ndarray, math.sqrt, math.tan, math.sin, math.cos, math.atan2, math.inf
+_sqrt, _tan, _sin, _cos, _atan2, _INF = math.sqrt, math.tan, math.sin, math.cos, math.atan2, math.inf
 _monotonic = time.monotonic
 #: a free-threaded Python: servo_pose's lock-free hand-shake with _take needs the GIL, so it is not used
 _NO_GIL = not getattr(sys, "_is_gil_enabled", lambda: True)()
@@ -154,7 +154,7 @@ class UrArm(Arm):
         self._last_ts = -math.inf
         self._fresh_host = -math.inf
         self._prev_q: tuple[float, float, float, float] | None = None
-        self._cmd: tuple[float, ...] | None = None  # last servoL target: x, y, z, vx, vy, vz, qx, qy, qz, qw
+        self._cmd: tuple[Any, ...] | None = None  # last servoL target: x, y, z, vx, vy, vz, qx, qy, qz, qw, rk (rotvec = rk q)
         self._lock = threading.Lock()  # one caller of the control interface at a time (the loop or the keeper)
         self._held = _NO_GIL           # a caller other than servo_pose's servoL holds _lock (_take); always
                                        # on a free-threaded Python: servo_pose then takes the lock
@@ -529,21 +529,25 @@ class UrArm(Arm):
         if c is None:
             raise DeviceError("UR arm was opened without the control interface (receive only)")
         dt, inv_dt, vmax, vmax2, dvmax, dvmax2, max_ang, cos_half, lookahead, gain = self._limits
-        x, y, z = pos.tolist() if type(pos) is _ND else (float(v) for v in pos)
-        qx, qy, qz, qw = quat.tolist() if type(quat) is _ND else (float(v) for v in quat)
-        n = _sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        if not (n > 1e-12 and -_INF < x + y + z + n < _INF):  # NaN fails every comparison
+        try:
+            x, y, z = pos.tolist()
+            qx, qy, qz, qw = quat.tolist()
+        except AttributeError:  # not an ndarray (a list, a tuple)
+            (x, y, z), (qx, qy, qz, qw) = (float(v) for v in pos), (float(v) for v in quat)
+        n2 = qx * qx + qy * qy + qz * qz + qw * qw
+        if not (n2 > 1e-24 and -_INF < x + y + z + n2 < _INF):  # NaN fails every comparison
             raise SafetyStop(f"UR controller {self.host}: servoL target refused (not finite, or a zero quaternion)")
-        n = 1.0 / n
-        qx, qy, qz, qw = qx * n, qy * n, qz * n, qw * n
+        if not 0.99999999999999 < n2 < 1.00000000000001:  # not a unit quaternion to 5e-15: normalise it
+            n = 1.0 / _sqrt(n2)
+            qx, qy, qz, qw = qx * n, qy * n, qz * n, qw * n
         mode = self._mode
         if mode == "servo":
-            cx, cy, cz, cvx, cvy, cvz, px, py, pz, pw = self._cmd
+            cx, cy, cz, cvx, cvy, cvz, px, py, pz, pw, rk = self._cmd
         else:  # from where the arm is, at rest
             if mode == "teach":
                 self.teach_mode(False)
             st = self._last_state if self._last_state is not None else self.state()
-            (cx, cy, cz), (px, py, pz, pw), cvx, cvy, cvz = st.pos.tolist(), st.quat.tolist(), 0.0, 0.0, 0.0
+            (cx, cy, cz), (px, py, pz, pw), cvx, cvy, cvz, rk = st.pos.tolist(), st.quat.tolist(), 0.0, 0.0, 0.0, None
         vx, vy, vz = (x - cx) * inv_dt, (y - cy) * inv_dt, (z - cz) * inv_dt
         clamped = False
         sp2 = vx * vx + vy * vy + vz * vz
@@ -559,33 +563,38 @@ class UrArm(Arm):
             clamped = True
         if clamped:  # the position the clamped velocity reaches (else the target as given)
             x, y, z = cx + vx * dt, cy + vy * dt, cz + vz * dt
-        # the rotation d = q * conj(p) from the last commanded orientation p: |dw| = cos(angle / 2) (unit
-        # quaternions), so the angle exceeds max_ang where |dw| < cos(max_ang / 2) (qt.rotvec_between)
-        dw = qw * pw + qx * px + qy * py + qz * pz
-        if -cos_half < dw < cos_half:  # rotate from p by max_ang about the same axis, the shortest way
-            ex = -qw * px + qx * pw - qy * pz + qz * py
-            ey = -qw * py + qx * pz + qy * pw - qz * px
-            ez = -qw * pz - qx * py + qy * px + qz * pw
-            h = 0.5 * max_ang
-            s_ = _sin(h) / _sqrt(ex * ex + ey * ey + ez * ez)
-            if dw < 0.0:
-                s_ = -s_
-            ex, ey, ez, dw = ex * s_, ey * s_, ez * s_, _cos(h)
-            qx = dw * px + ex * pw + ey * pz - ez * py
-            qy = dw * py - ex * pz + ey * pw + ez * px
-            qz = dw * pz + ex * py - ey * px + ez * pw
-            qw = dw * pw - ex * px - ey * py - ez * pz
-            clamped = True
+        # an orientation held (the same floats as the last one sent): no rotation, and the rotation vector
+        # is rk q with last period's rk; else the rotation clamp, then rk anew
+        if qx != px or qy != py or qz != pz or qw != pw or rk is None:
+            # the rotation d = q * conj(p) from the last commanded orientation p: |dw| = cos(angle / 2) (unit
+            # quaternions), so the angle exceeds max_ang where |dw| < cos(max_ang / 2) (qt.rotvec_between)
+            dw = qw * pw + qx * px + qy * py + qz * pz
+            if -cos_half < dw < cos_half:  # rotate from p by max_ang about the same axis, the shortest way
+                ex = -qw * px + qx * pw - qy * pz + qz * py
+                ey = -qw * py + qx * pz + qy * pw - qz * px
+                ez = -qw * pz - qx * py + qy * px + qz * pw
+                h = 0.5 * max_ang
+                s_ = _sin(h) / _sqrt(ex * ex + ey * ey + ez * ez)
+                if dw < 0.0:
+                    s_ = -s_
+                ex, ey, ez, dw = ex * s_, ey * s_, ez * s_, _cos(h)
+                qx = dw * px + ex * pw + ey * pz - ez * py
+                qy = dw * py - ex * pz + ey * pw + ez * px
+                qz = dw * pz + ex * py - ey * px + ez * pw
+                qw = dw * pw - ex * px - ey * py - ez * pz
+                clamped = True
+            # quaternion.to_rotvec in floats: rotvec = rk q, rk = 2 atan2(|v|, |w|) / |v| with w's sign
+            nv = _sqrt(qx * qx + qy * qy + qz * qz)
+            if nv > 1e-12:
+                rk = 2.0 * _atan2(nv, qw) / nv if qw >= 0.0 else -2.0 * _atan2(nv, -qw) / nv
+            else:
+                rk = 2.0 if qw >= 0.0 else -2.0
         if clamped:
             self.clamped += 1
-        self._cmd = (x, y, z, vx, vy, vz, qx, qy, qz, qw)
+        self._cmd = (x, y, z, vx, vy, vz, qx, qy, qz, qw, rk)
         if mode != "servo":
             self._mode = "servo"
-        if qw < 0.0:  # quaternion.to_rotvec, in floats
-            qx, qy, qz, qw = -qx, -qy, -qz, -qw
-        nv = _sqrt(qx * qx + qy * qy + qz * qz)
-        k = 2.0 * _atan2(nv, qw) / nv if nv > 1e-12 else 2.0
-        pose = [x, y, z, qx * k, qy * k, qz * k]
+        pose = [x, y, z, qx * rk, qy * rk, qz * rk]
         try:  # no lock per period: the keeper and the stop path wait while _busy (_take)
             self._busy = True
             if self._held:  # one of them is on the interface: wait for it under the lock
