@@ -529,3 +529,48 @@ def test_servo_pose_held_orientation_sends_what_the_full_path_sends(monkeypatch)
     assert atan2_calls["full"] == 240 and atan2_calls["cached"] <= 240 - 30  # the held periods skip it
     for k in range(60):  # before the first rotation clamp: the commanded orientation itself
         np.testing.assert_allclose(got[k, 3:], qt.to_rotvec(qt.normalize(sent_qs[k])), atol=1e-12)
+
+
+def test_servo_pose_refuses_a_bad_target_in_servo_mode_and_changes_nothing():
+    """In servo mode the refusals sit in the branches a good target skips (the quaternion's norm
+    window, the speed clamp): NaN or inf in any component, a zero quaternion, or a target so far that
+    its speed overflows is still refused, nothing is sent and the last command is kept."""
+    from hrc_cli.drivers.base import ArmState
+    from hrc_cli.drivers.ur import UrConfig
+    from hrc_cli.errors import SafetyStop
+
+    class Control:
+        def __init__(self) -> None:
+            self.sent: list[list[float]] = []
+
+        def servoL(self, pose: list[float], *args: float) -> bool:
+            self.sent.append(list(pose))
+            return True
+
+    arm = UrArm(UrConfig(host="127.0.0.1"))
+    arm._rtde_c = log = Control()
+    pos, quat = np.array([0.4, 0.0, 0.3]), np.array([1.0, 0.0, 0.0, 0.0])
+    arm._last_state = ArmState(0.0, pos, quat, np.zeros(3), np.zeros(3), np.zeros(6))
+    arm.servo_pose(pos, quat)
+    assert arm._mode == "servo" and len(log.sent) == 1
+    bad = []
+    for i in range(3):
+        for v in (math.nan, math.inf, -math.inf, 1e308):
+            p = pos.copy()
+            p[i] = v
+            bad.append((p, quat))
+    for i in range(4):
+        for v in (math.nan, math.inf, -math.inf):
+            q = quat.copy()
+            q[i] = v
+            bad.append((pos, q))
+    bad.append((pos, np.zeros(4)))
+    cmd, clamped = arm._cmd, arm.clamped
+    for p, q in bad:
+        with pytest.raises(SafetyStop, match="finite"):
+            arm.servo_pose(p, q)
+        assert arm._cmd == cmd and arm.clamped == clamped, (p, q)
+    assert len(log.sent) == 1
+    arm.servo_pose(pos + 1e-4, 2.0 * quat)  # a good target is still sent (a quaternion of norm 2 normalised)
+    assert len(log.sent) == 2 and all(math.isfinite(v) for v in log.sent[1])
+    np.testing.assert_allclose(log.sent[1][3:], [math.pi, 0.0, 0.0], atol=1e-12)

@@ -365,13 +365,14 @@ class UrArm(Arm):
         if r is None:
             raise DeviceError("UR arm not started")
         ts = r.getTimestamp()
-        last = self._last_ts
-        if ts <= last:
+        if ts > self._last_ts:
+            self._last_ts, self._fresh_host = ts, _monotonic()
+        else:
             ts = self._wait_fresh(r)
+            if ts > self._last_ts:
+                self._last_ts, self._fresh_host = ts, _monotonic()
         x, y, z, rx, ry, rz = r.getActualTCPPose()
         speed = r.getActualTCPSpeed()
-        if ts > last:
-            self._last_ts, self._fresh_host = ts, _monotonic()
         # quaternion.from_rotvec in floats, sin and cos of n/2 from one tan(n/4): t = tan(n/4) gives
         # sin(n/2) = 2t / (1 + t^2), cos(n/2) = (1 - t^2) / (1 + t^2), finite for every finite n
         n = _sqrt(rx * rx + ry * ry + rz * rz)
@@ -534,16 +535,21 @@ class UrArm(Arm):
             qx, qy, qz, qw = quat.tolist()
         except AttributeError:  # not an ndarray (a list, a tuple)
             (x, y, z), (qx, qy, qz, qw) = (float(v) for v in pos), (float(v) for v in quat)
+        # the refusals sit in the branches a good target skips (NaN fails every comparison): a quaternion
+        # not of unit norm to 5e-15 is normalised unless zero or not finite; a position not finite gives a
+        # speed not finite (from the last target sent, finite), checked where the speed clamp acts
         n2 = qx * qx + qy * qy + qz * qz + qw * qw
-        if not (n2 > 1e-24 and -_INF < x + y + z + n2 < _INF):  # NaN fails every comparison
-            raise SafetyStop(f"UR controller {self.host}: servoL target refused (not finite, or a zero quaternion)")
-        if not 0.99999999999999 < n2 < 1.00000000000001:  # not a unit quaternion to 5e-15: normalise it
+        if not 0.99999999999999 < n2 < 1.00000000000001:
+            if not 1e-24 < n2 < _INF:
+                raise self._target_refused()
             n = 1.0 / _sqrt(n2)
             qx, qy, qz, qw = qx * n, qy * n, qz * n, qw * n
         mode = self._mode
         if mode == "servo":
             cx, cy, cz, cvx, cvy, cvz, px, py, pz, pw, rk = self._cmd
-        else:  # from where the arm is, at rest
+        else:  # from where the arm is, at rest; the position is checked before anything changes
+            if not -_INF < x + y + z < _INF:
+                raise self._target_refused()
             if mode == "teach":
                 self.teach_mode(False)
             st = self._last_state if self._last_state is not None else self.state()
@@ -551,7 +557,9 @@ class UrArm(Arm):
         vx, vy, vz = (x - cx) * inv_dt, (y - cy) * inv_dt, (z - cz) * inv_dt
         clamped = False
         sp2 = vx * vx + vy * vy + vz * vz
-        if sp2 > vmax2:  # |v| > max_tcp_speed
+        if not sp2 <= vmax2:  # |v| > max_tcp_speed, or not finite
+            if not sp2 < _INF:
+                raise self._target_refused()
             k = vmax / _sqrt(sp2)
             vx, vy, vz = vx * k, vy * k, vz * k
             clamped = True
@@ -609,6 +617,10 @@ class UrArm(Arm):
             self._busy = False
         if not ok:
             raise self._refused("servoL", hint="check the pendant for a protective stop")
+
+    def _target_refused(self) -> SafetyStop:
+        """servo_pose's refusal of a target not finite or a zero quaternion."""
+        return SafetyStop(f"UR controller {self.host}: servoL target refused (not finite, or a zero quaternion)")
 
     def speed(self, lin_vel: np.ndarray, ang_vel: np.ndarray) -> None:
         c = self._need_control()
