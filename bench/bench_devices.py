@@ -17,6 +17,10 @@
                              kicks only in a period without a command, e.g. teach mode)
      hrc + healthy()         the hrc row and UrArm.healthy(), which the control loop also calls each
                              period (isConnected, safety mode, runtime state, staleness)
+     hrc, turning            the hrc row with an orientation that turns every period (0.15 rad/s about z,
+                             the curtain-wall demonstration's yaw is 9° in 4 s; its own last command kept
+                             apart from the other rows'): servo_pose's rotation vector is computed anew
+                             each period, where the hrc row holds the orientation (last period's is reused)
    i.e. what the adapter adds on top of the library; the ratios are to raw. Numbers, never assertions.
 4. UR fault matrix (``--faults``): `hrc replay --driver ur` against the fake (e-Series, 500 Hz), ended by
    SIGINT / SIGTERM / SIGHUP / two Ctrl+C's / Ctrl+C at start-up / SIGKILL / a frozen controller / a
@@ -153,6 +157,7 @@ def bench_ur(periods: int = 400, version: str = "3.15.7.106331", rt_priority: in
 
     from hrc_cli.drivers.base import ArmState
     from hrc_cli.drivers.ur import UrArm, UrConfig
+    from hrc_cli.motion import quaternion as qt
 
     with tempfile.TemporaryDirectory() as tmp:
         fake = start_fake(Path(tmp), version=version)
@@ -163,38 +168,48 @@ def bench_ur(periods: int = 400, version: str = "3.15.7.106331", rt_priority: in
                 st = arm.state()
                 r, c, cfg = arm._rtde_r, arm._rtde_c, arm.config
 
-                times: list[list[int]] = [[], [], [], [], []]  # hrc, raw, floor, raw + kick, hrc + healthy
-                for k in range(5 * periods):
-                    target = st.pos + np.array([1e-5 * (k // 5), 0, 0])
+                rows = 6
+                times: list[list[int]] = [[] for _ in range(rows)]  # hrc, raw, floor, raw + kick, hrc + healthy, turning
+                turning = [qt.mul(qt.exp(np.array([0.0, 0.0, 0.075 * arm.period * i])), st.quat) for i in range(periods)]
+                turn_cmd = None  # the turning row's own last command (servo_pose's clamps start from it)
+                for k in range(rows * periods):
+                    target = st.pos + np.array([1e-5 * (k // rows), 0, 0])
+                    if k % rows == rows - 1:
+                        held_cmd, arm._cmd = arm._cmd, turn_cmd or arm._cmd
                     t0 = time.perf_counter_ns()
-                    if k % 5 == 0:
+                    if k % rows == 0:
                         arm.state()
                         arm.servo_pose(target, st.quat)
-                    elif k % 5 == 1:
+                    elif k % rows == 1:
                         r.getTimestamp()
                         p = r.getActualTCPPose()
                         r.getActualTCPSpeed()
                         r.getActualTCPForce()
                         c.servoL([*target.tolist(), *p[3:]], 0.0, 0.0, arm.period, cfg.lookahead_time, cfg.gain)
-                    elif k % 5 == 2:
+                    elif k % rows == 2:
                         ts = r.getTimestamp()
                         p = r.getActualTCPPose()
                         a = np.array([p[0], p[1], p[2], 0.0, 0.0, 0.0, 1.0, *r.getActualTCPSpeed(), *r.getActualTCPForce()])
                         tuple.__new__(ArmState, (ts, a[0:3], a[3:7], a[7:10], a[10:13], a[13:19]))
                         c.servoL([*target.tolist(), *p[3:]], 0.0, 0.0, arm.period, cfg.lookahead_time, cfg.gain)
-                    elif k % 5 == 3:
+                    elif k % rows == 3:
                         r.getTimestamp()
                         p = r.getActualTCPPose()
                         r.getActualTCPSpeed()
                         r.getActualTCPForce()
                         c.servoL([*target.tolist(), *p[3:]], 0.0, 0.0, arm.period, cfg.lookahead_time, cfg.gain)
                         c.kickWatchdog()
-                    else:
+                    elif k % rows == 4:
                         arm.state()
                         arm.healthy(None)
                         arm.servo_pose(target, st.quat)
+                    else:
+                        arm.state()
+                        arm.servo_pose(target, turning[k // rows])
                     dt = time.perf_counter_ns() - t0
-                    times[k % 5].append(dt)
+                    times[k % rows].append(dt)
+                    if k % rows == rows - 1:
+                        turn_cmd, arm._cmd = arm._cmd, held_cmd
                     arm.wait_period()
                 rt = arm._sched is not None
             finally:
@@ -203,13 +218,13 @@ def bench_ur(periods: int = 400, version: str = "3.15.7.106331", rt_priority: in
             fake.stop()
     print(f"\nUR control period against the fake controller ({periods} periods each, in turn, "
           f"{1 / arm.period:.0f} Hz, SCHED_FIFO {'on' if rt else 'off'}), µs:")
-    a_ours, a_raw, a_floor, a_kick, a_healthy = (np.array(t) / 1e3 for t in times)
+    a_ours, a_raw, a_floor, a_kick, a_healthy, a_turn = (np.array(t) / 1e3 for t in times)
     for name, a in (("hrc UrArm state+servo_pose", a_ours), ("raw ur_rtde getters+servoL", a_raw),
                     ("floor raw + ArmState arrays", a_floor), ("raw + kickWatchdog", a_kick),
-                    ("hrc + healthy()", a_healthy)):
+                    ("hrc + healthy()", a_healthy), ("hrc, turning", a_turn)):
         print(f"{name:30s} p50 {np.percentile(a, 50):8.1f}  p99 {np.percentile(a, 99):8.1f}  max {a.max():8.1f}")
     for name, a in (("ratio hrc / raw", a_ours), ("ratio floor / raw", a_floor), ("ratio raw+kick / raw", a_kick),
-                    ("ratio hrc+healthy / raw", a_healthy)):
+                    ("ratio hrc+healthy / raw", a_healthy), ("ratio hrc turning / raw", a_turn)):
         print(f"{name:30s} p50 {np.percentile(a, 50) / np.percentile(a_raw, 50):8.2f}  "
               f"p99 {np.percentile(a, 99) / np.percentile(a_raw, 99):8.2f}")
 
