@@ -523,8 +523,9 @@ class UrArm(Arm):
         ``servoL(pose, 0, 0, period, lookahead, gain)`` with the clamped pose.
 
         One method on Python floats, the limits derived once (``_set_period``) and compared on squares
-        and on the rotation's cosine, so that a sqrt/sin runs only where a clamp acts, and no lock per
-        period (two flags, see :meth:`_take`): each Python call and C call costs µs from the cold
+        and on the rotation's cosine, so that a sqrt/sin runs only where a clamp acts and an atan2 only
+        where the orientation changes, the refusals inside branches a good target skips, and no lock
+        per period (two flags, see :meth:`_take`): each Python call and C call costs µs from the cold
         caches after a period's wait (bench_devices.py)."""
         c = self._rtde_c
         if c is None:
