@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -91,6 +92,25 @@ def test_force_and_stiffness_variance_rules_estimate_the_hand_and_the_paper_rule
     assert np.allclose(sdiag["d_var"][mid, 2], 0.001 * (1.0 + k_z / 500.0), rtol=1e-3)
     with pytest.raises(ValueError, match="measured force"):
         learn_cycle(pol, without, "phase", LearningRates(variance="force"))
+
+
+
+def test_force_rule_with_a_cutoff_takes_the_slow_force_only():
+    pol = _policy()
+    n = 600
+    t = np.linspace(0, 1, n) * pol.tau
+    force = np.tile([0.0, 0.0, 2.0], (n, 1))
+    force[:, 2] += 1.0 * np.sin(2 * np.pi * 10.0 * t)  # a 10 Hz oscillation of 1 N across the path (tremor)
+    force[0] = [0.0, 0.0, -4.0]                          # and a stale first reading
+    cyc = _shifted_cycle(pol, 0.001, 0.0, force=force)
+    rates = LearningRates(variance="force", hand_stiffness=500.0)
+    _, raw = learn_cycle(pol, cyc, "phase", rates)
+    _, slow = learn_cycle(pol, cyc, "phase", dataclasses.replace(rates, force_cutoff=2.0))
+    want = 0.001 + 2.0 / 500.0                           # d + F / K_h with the 2 N only
+    assert np.allclose(slow["d_var"][10:-10, 2], want, atol=1e-4)   # 0.05 N of the 1 N oscillation left
+    assert np.allclose(slow["d_var"][:10, 2], want, atol=6e-4)      # at the ends: 0.3 N (the trend fitted there)
+    assert np.max(np.abs(raw["d_var"][10:-10, 2] - want)) > 1e-3   # the raw reading carries the 10 Hz part
+    assert abs(raw["d_var"][0, 2] - want) > 1e-2                    # and the stale sample
 
 
 def test_policy_file_round_trip_and_errors(tmp_path):

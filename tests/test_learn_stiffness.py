@@ -13,6 +13,7 @@ from hrc_cli.learn.stiffness import (
     damping_diag,
     frenet_serret,
     hand_deviation,
+    quasi_static_force,
     stiffness_path_frame,
     to_base,
     to_path_frame,
@@ -123,3 +124,18 @@ def test_hand_deviation_recovers_the_intended_variance_the_measured_one_does_not
     est800 = np.stack([hand_deviation(d[i], force[i], tangent, 800.0) for i in range(d.shape[0])])
     hand800 = _ewma(est800)[0, 2, 2]
     assert paper < (k_h / 800.0) ** 2 * want < hand800 < want
+
+
+def test_quasi_static_force_keeps_the_hand_spring_and_removes_tremor_noise_and_a_stale_sample():
+    t = np.arange(0.0, 6.0, 0.002)                       # a cycle at the 500 Hz control rate
+    slow = np.column_stack([1.5 * np.sin(2 * np.pi * 0.3 * t), 0.8 * np.ones_like(t), 0.5 * t / t[-1]])
+    rng = np.random.default_rng(3)
+    tremor = 0.18 * np.sqrt(2.0) * np.sin(2 * np.pi * 10.0 * t + rng.uniform(0, 6, (3, 1))).T  # 0.18 N RMS at 10 Hz
+    raw = slow + tremor + rng.normal(0.0, 0.05, slow.shape)
+    raw[0] = [-3.6, 2.7, -0.6]                           # the cycle's first reading is stale
+    out = quasi_static_force(t, raw, 2.0)
+    rms = lambda e: float(np.sqrt(np.mean(e[5:-5] ** 2)))  # noqa: E731
+    assert rms(raw - slow) > 0.18
+    assert rms(out - slow) < 0.02                        # the tremor and noise are gone, the 0.3 Hz part stays
+    assert np.max(np.abs(out[:5] - slow[:5])) < 0.1       # and the stale sample left no trace at the start
+    assert np.array_equal(quasi_static_force(t, raw, 0.0), raw)  # 0: the raw reading (the earlier rule)

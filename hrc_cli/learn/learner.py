@@ -6,7 +6,8 @@ baseline), then on every grid phase
 * spatial (Eqs. 5-7, 8-10):   ``p~ += zeta_p (p_m - p_l)``, ``q~ = exp(zeta_o omega / 2) * q~``
 * covariances (Eqs. 13, 21):  ``Sigma = (1 - zeta)(Sigma + zeta d d^T)``, with ``d`` the measured
   deviation (``variance_rule = "paper"``) or the person's intended one estimated from it and the
-  F/T force (``"force"``) or the robot's impedance force (``"stiffness"``),
+  F/T force (``"force"``; its slow part with ``variance_force_cutoff``,
+  :func:`~hrc_cli.learn.stiffness.quasi_static_force`) or the robot's impedance force (``"stiffness"``),
   :func:`~hrc_cli.learn.stiffness.hand_deviation`
 * temporal (Eqs. 11-12, 14):  ``nu_c += zeta_nu (nu_l - nu_{l-1} + nu_h)`` and ``Sigma_nu``,
   suspended on the phases where the operator was stopping the robot (``temporal_rule``: the paper's
@@ -30,7 +31,7 @@ from hrc_cli.learn.metrics import normalised_path_length
 from hrc_cli.learn.policy import Policy, PolicyTables, sym_to_vec
 from hrc_cli.learn.spatial import offset_update, quat_offset_update
 from hrc_cli.learn.speed import speed_variance_update, stop_mask, temporal_update
-from hrc_cli.learn.stiffness import covariance_update, hand_deviation
+from hrc_cli.learn.stiffness import covariance_update, hand_deviation, quasi_static_force
 from hrc_cli.motion import quaternion as Q
 
 
@@ -60,6 +61,9 @@ class LearningRates(Settings, table="learning"):
                                  "the robot's impedance force K_r d for F")
     hand_stiffness: float = setting(800.0, key="variance_hand_stiffness", unit="N/m", above=0.0, max=1e6,
                                     help="force, stiffness: the person's hand stiffness assumed by the estimate (the stiff end of the population)")
+    force_cutoff: float = setting(0.0, key="variance_force_cutoff", unit="Hz", min=0.0, max=100.0,
+                                  help="force: the F/T force's low-pass before the estimate (median of 5 samples, then "
+                                       "zero-phase Butterworth; removes tremor, noise, stale samples); 0: the raw reading")
 
 
 @dataclass
@@ -209,7 +213,8 @@ def learn_cycle(policy: Policy, cyc: CycleSamples, method: str, rates: LearningR
     if z.variance == "force":
         if cyc.force is None:
             raise ValueError("the force variance rule needs the cycle's measured force")
-        d_var = hand_deviation(dp, sample_at(np.asarray(cyc.force, dtype=float), kappa), tab.tangent, z.hand_stiffness)
+        force = quasi_static_force(cyc.t, cyc.force, z.force_cutoff)
+        d_var = hand_deviation(dp, sample_at(force, kappa), tab.tangent, z.hand_stiffness)
     elif z.variance == "stiffness":
         d_var = hand_deviation(dp, np.einsum("gij,gj->gi", tab.stiffness, dp), tab.tangent, z.hand_stiffness)
     sig_p = covariance_update(tab.sigma_p, d_var, z.zeta_p)

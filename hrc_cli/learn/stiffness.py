@@ -57,6 +57,53 @@ def hand_deviation(delta: np.ndarray, force: np.ndarray, tangent: np.ndarray, ha
     return np.asarray(delta, dtype=float) + across_path(force, tangent) / float(hand_stiffness)
 
 
+#: samples of the median that removes an isolated reading (a stale or glitched F/T sample) before the low-pass
+SPIKE_SAMPLES = 5
+
+
+def quasi_static_force(t: np.ndarray, force: np.ndarray, cutoff: float) -> np.ndarray:
+    """The slow part of a cycle's force (N, 3), what :func:`hand_deviation`'s ``F = K_h (h - p)`` is about.
+
+    The hand's force also holds its damping ``D (h_dot + tremor_dot - v)`` and stiffness on the
+    physiological tremor (8-12 Hz, Growdon et al. 2000; with ``D / K = 0.05 s``, Tee et al. 2004, the
+    damper's share at 10 Hz is ``2 pi 10 * 0.05 = 3.1`` times the spring's), the sensor's noise and,
+    at a cycle's first period, any stale reading: none of it is the person's intended deviation, which
+    changes over the path (a via point per cycle, below 1 Hz), and each adds variance to every phase
+    alike, which flattens Eq. 20's ratio of the stiff ends to the compliant middle. A median over
+    :data:`SPIKE_SAMPLES` samples removes isolated readings, then a zero-phase second-order
+    Butterworth low-pass at ``cutoff`` Hz (applied forward and back: the cycle is over; ``t`` gives the
+    sample period) keeps the slow part. ``cutoff <= 0`` returns the force as it is (the raw reading)."""
+    f = np.asarray(force, dtype=float)
+    if cutoff <= 0.0:
+        return f
+    from scipy.signal import butter, medfilt, sosfiltfilt
+
+    dt = float(np.median(np.diff(np.asarray(t, dtype=float))))
+    nyquist = 0.5 / dt
+    if f.shape[0] < 3 * SPIKE_SAMPLES or cutoff >= nyquist:
+        return f
+    med = np.column_stack([medfilt(f[:, k], SPIKE_SAMPLES) for k in range(f.shape[1])])
+    # medfilt pads with zeros: the first and last samples keep their neighbours' median instead
+    h = SPIKE_SAMPLES // 2
+    med[:h] = np.median(f[: SPIKE_SAMPLES], axis=0)
+    med[-h:] = np.median(f[-SPIKE_SAMPLES:], axis=0)
+    sos = butter(2, cutoff / nyquist, output="sos")
+    # each end extended by point reflection over one period of the cutoff, about the value there of a
+    # straight line fitted to that period: the filter starts from the local trend, not from the first
+    # sample (scipy's odd extension pivots on it, tremor and all) and not from a mirrored slope
+    pad = min(f.shape[0] - 1, max(round(1.0 / (cutoff * dt)), 2))
+    head = 2.0 * _line_end(med[: pad + 1]) - med[pad:0:-1]
+    tail = 2.0 * _line_end(med[::-1][: pad + 1]) - med[-2 : -pad - 2 : -1]
+    return sosfiltfilt(sos, np.vstack([head, med, tail]), axis=0, padlen=0)[pad:-pad]
+
+
+def _line_end(x: np.ndarray) -> np.ndarray:
+    """The value at the first row of the least-squares straight line through the rows of ``x`` (n, k)."""
+    i = np.arange(x.shape[0], dtype=float)
+    slope = np.polyfit(i, x, 1)
+    return slope[1]
+
+
 def across_path(v: np.ndarray, tangent: np.ndarray) -> np.ndarray:
     """``(I - t t^T) v`` per row: the part of each vector (G, 3) across the path (``tangent``: unit rows)."""
     v = np.asarray(v, dtype=float)

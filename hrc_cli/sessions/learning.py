@@ -336,7 +336,8 @@ def _cycle(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfi
            f"{info['k_lateral_min']:.0f}-{info['k_lateral_max']:.0f}", stops]
     arr = {
         "t": samples.t, "pos": samples.pos, "quat": samples.quat, "nu": samples.nu, "nu_c": samples.nu_c, "nu_h": samples.nu_h,
-        "phase": samples.phase, "speed": np.linalg.norm(hooks.array("lin_vel"), axis=1),
+        "phase": samples.phase, "speed": np.linalg.norm(hooks.array("lin_vel"), axis=1), "force": samples.force,
+        "ref_frame": tab.frame, "dp": diag["dp"], "d_var": diag["d_var"],  # the reference's R, what Eq. 13 took
         "stopped": diag["stopped_samples"], "suspended": diag["suspended"],
         "grid_nu_c": new_tab.nu_c, "grid_kdiag": new_tab.kdiag, "grid_sigma_diag": np.einsum("gii->gi", new_tab.sigma_path),
         "grid_sigma_nu": new_tab.sigma_nu, "grid_pos": new_tab.pos, "grid_u_path": normalised_path_length(new_tab.pos),
