@@ -103,7 +103,7 @@ def test_force_rule_with_a_cutoff_takes_the_slow_force_only():
     force[:, 2] += 1.0 * np.sin(2 * np.pi * 10.0 * t)  # a 10 Hz oscillation of 1 N across the path (tremor)
     force[0] = [0.0, 0.0, -4.0]                          # and a stale first reading
     cyc = _shifted_cycle(pol, 0.001, 0.0, force=force)
-    rates = LearningRates(variance="force", hand_stiffness=500.0)
+    rates = LearningRates(variance="force", hand_stiffness=500.0, force_cutoff=0.0)
     _, raw = learn_cycle(pol, cyc, "phase", rates)
     _, slow = learn_cycle(pol, cyc, "phase", dataclasses.replace(rates, force_cutoff=2.0))
     want = 0.001 + 2.0 / 500.0                           # d + F / K_h with the 2 N only

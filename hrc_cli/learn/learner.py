@@ -61,9 +61,9 @@ class LearningRates(Settings, table="learning"):
                                  "the robot's impedance force K_r d for F")
     hand_stiffness: float = setting(800.0, key="variance_hand_stiffness", unit="N/m", above=0.0, max=1e6,
                                     help="force, stiffness: the person's hand stiffness assumed by the estimate (the stiff end of the population)")
-    force_cutoff: float = setting(0.0, key="variance_force_cutoff", unit="Hz", min=0.0, max=100.0,
-                                  help="force: the F/T force's low-pass before the estimate (median of 5 samples, then "
-                                       "zero-phase Butterworth; removes tremor, noise, stale samples); 0: the raw reading")
+    force_cutoff: float = setting(2.0, key="variance_force_cutoff", unit="Hz", min=0.0, max=100.0,
+                                  help="force: the F/T force's low-pass before the estimate (median of 5 samples, then zero-phase "
+                                       "Butterworth; removes tremor, noise, stale samples; below the 8-12 Hz tremor: a choice); 0: the raw reading")
 
 
 @dataclass
