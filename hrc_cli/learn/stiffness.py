@@ -17,7 +17,9 @@
 * Ours, the deviation that feeds Eq. 13 (``[learning] variance_rule``): ``paper`` takes the measured
   ``d = p_m - p_l``; ``force`` and ``stiffness`` take :func:`hand_deviation`, the person's intended
   deviation estimated from the measured one and the F/T force or the robot's impedance force, so that a stiff robot does not read a soft hand's
-  variability as consistency (docs/operator.md, issue 15).
+  variability as consistency (docs/operator.md, issue 15). The ``force`` rule takes the force's slow
+  part (:func:`quasi_static_force`, ``variance_force_cutoff``): tremor, noise and a stale sample are
+  not the person's intention.
 * Rotational stiffness: Eq. 21's covariance in the Frenet-Serret frame of the angular motion
   (tangent = normalised angular velocity), ``k_r,i = k_r,max eps_r / (Sigma'_q,ii + eps_r)``.
 """
@@ -65,7 +67,7 @@ def quasi_static_force(t: np.ndarray, force: np.ndarray, cutoff: float) -> np.nd
     """The slow part of a cycle's force (N, 3), what :func:`hand_deviation`'s ``F = K_h (h - p)`` is about.
 
     The hand's force also holds its damping ``D (h_dot + tremor_dot - v)`` and stiffness on the
-    physiological tremor (8-12 Hz, Growdon et al. 2000; with ``D / K = 0.05 s``, Tee et al. 2004, the
+    physiological tremor (the simulated person's 8-12 Hz band; with their ``D / K = 0.05 s`` the
     damper's share at 10 Hz is ``2 pi 10 * 0.05 = 3.1`` times the spring's), the sensor's noise and,
     at a cycle's first period, any stale reading: none of it is the person's intended deviation, which
     changes over the path (a via point per cycle, below 1 Hz), and each adds variance to every phase
@@ -99,9 +101,8 @@ def quasi_static_force(t: np.ndarray, force: np.ndarray, cutoff: float) -> np.nd
 
 def _line_end(x: np.ndarray) -> np.ndarray:
     """The value at the first row of the least-squares straight line through the rows of ``x`` (n, k)."""
-    i = np.arange(x.shape[0], dtype=float)
-    slope = np.polyfit(i, x, 1)
-    return slope[1]
+    coef = np.polyfit(np.arange(x.shape[0], dtype=float), x, 1)  # rows: slope, intercept
+    return coef[1]
 
 
 def across_path(v: np.ndarray, tangent: np.ndarray) -> np.ndarray:
