@@ -465,6 +465,17 @@ def test_state_quaternion_matches_the_quaternion_module_over_all_angles():
         assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12, (k, angles[k], q, ref)
 
 
+class _ServoLog:
+    """A control interface that keeps every servoL pose sent."""
+
+    def __init__(self) -> None:
+        self.sent: list[list[float]] = []
+
+    def servoL(self, pose: list[float], *args: float) -> bool:
+        self.sent.append(list(pose))
+        return True
+
+
 def test_servo_pose_held_orientation_sends_what_the_full_path_sends(monkeypatch):
     """servo_pose reuses last period's rotation-vector factor where the orientation sent is the same
     floats as the last one; the poses must equal those of the full path (the factor recomputed every
@@ -486,14 +497,6 @@ def test_servo_pose_held_orientation_sends_what_the_full_path_sends(monkeypatch)
         def getActualTCPForce(self) -> list[float]:
             return [0.0] * 6
 
-    class Control:
-        def __init__(self) -> None:
-            self.sent: list[list[float]] = []
-
-        def servoL(self, pose: list[float], *args: float) -> bool:
-            self.sent.append(list(pose))
-            return True
-
     atan2_calls = {"cached": 0, "full": 0}
     caller = ["cached"]
 
@@ -505,7 +508,7 @@ def test_servo_pose_held_orientation_sends_what_the_full_path_sends(monkeypatch)
     arms = {}
     for name in ("cached", "full"):
         arm = arms[name] = UrArm(UrConfig(host="127.0.0.1"))
-        arm._rtde_r, arm._rtde_c = Receive(), Control()
+        arm._rtde_r, arm._rtde_c = Receive(), _ServoLog()
         q = arm.state().quat.copy()
     rng = np.random.default_rng(5)
     pos = np.array([0.1, 0.2, 0.3])
@@ -539,16 +542,8 @@ def test_servo_pose_refuses_a_bad_target_in_servo_mode_and_changes_nothing():
     from hrc_cli.drivers.ur import UrConfig
     from hrc_cli.errors import SafetyStop
 
-    class Control:
-        def __init__(self) -> None:
-            self.sent: list[list[float]] = []
-
-        def servoL(self, pose: list[float], *args: float) -> bool:
-            self.sent.append(list(pose))
-            return True
-
     arm = UrArm(UrConfig(host="127.0.0.1"))
-    arm._rtde_c = log = Control()
+    arm._rtde_c = log = _ServoLog()
     pos, quat = np.array([0.4, 0.0, 0.3]), np.array([1.0, 0.0, 0.0, 0.0])
     arm._last_state = ArmState(0.0, pos, quat, np.zeros(3), np.zeros(3), np.zeros(6))
     arm.servo_pose(pos, quat)
