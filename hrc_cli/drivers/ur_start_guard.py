@@ -46,14 +46,16 @@ def dashboard_stop_on_signal(host: str, port: int, timeout_s: float = 1.0) -> It
         return
     r, w = os.pipe()
     try:
-        child = subprocess.Popen([sys.executable, "-I", "-S", __file__, host, str(port), str(timeout_s)],
-                                 stdin=r, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        child: subprocess.Popen | None = subprocess.Popen(
+            [sys.executable, "-I", "-S", __file__, host, str(port), str(timeout_s)],
+            stdin=r, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     except OSError:
+        child = None
+    os.close(r)
+    if child is None:
         os.close(w)
         yield
         return
-    finally:
-        os.close(r)
     os.set_blocking(w, False)
     old = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
     try:
