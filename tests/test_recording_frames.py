@@ -124,7 +124,10 @@ def test_the_heap_is_frozen_only_while_a_run_lasts_and_only_when_the_arm_asks():
         assert gc.get_freeze_count() == base  # ... and given back after it
     with frozen_heap():
         inner = gc.get_freeze_count()
+        fresh = [[] for _ in range(1000)]  # a second gc.freeze() would add these to the count
         with frozen_heap():  # nested (a loop run from a hook): still frozen until the outer block ends
             pass
-        assert gc.get_freeze_count() == inner
+        # not unfrozen (the count would be back to base) and not frozen again (it would grow by the
+        # 1000 lists); frozen objects that another thread frees meanwhile lower it a little (seen in CI)
+        assert base < gc.get_freeze_count() < inner + len(fresh) // 2
     assert gc.get_freeze_count() == base
