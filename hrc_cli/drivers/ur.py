@@ -43,7 +43,7 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -267,11 +267,8 @@ class UrArm(Arm):
             if cfg.zero_ft_on_start:
                 self.ft.zero()
         elif self._rtde_c is not None and cfg.zero_ft_on_start:
-            got = self._take()
-            try:
+            with self._exclusive():
                 self._rtde_c.zeroFtSensor()
-            finally:
-                self._give(got)
         self._cycle = self._rtde_c.initPeriod() if self._rtde_c is not None else None
         if self._rtde_c is not None:
             self._sched = request_realtime(cfg.realtime_priority)
@@ -284,11 +281,8 @@ class UrArm(Arm):
         :meth:`wait_period` kicks it in a period without one. Between runs, while the arm is idle or
         holds its last servo target, a keeper thread kicks it (a SIGKILLed or frozen process kicks no more)."""
         c, f = self._rtde_c, self.config.watchdog_hz
-        got = self._take()
-        try:
+        with self._exclusive():
             ok = c.setWatchdog(f)
-        finally:
-            self._give(got)
         if not ok:
             raise DeviceError(f"UR controller {self.host}: setWatchdog({f:g}) was refused")
         self._keeper_stop.clear()
@@ -304,16 +298,13 @@ class UrArm(Arm):
             if c is None:
                 return
             if self._sends == seen and self._mode in ("idle", "servo"):
-                got = self._take()
-                try:
+                with self._exclusive():
                     if self._rtde_c is None:
                         return
                     if self._sends == seen:  # not if servo_pose sent meanwhile (_take waited for it)
                         with contextlib.suppress(Exception):
                             c.kickWatchdog()
                         self._sends += 1
-                finally:
-                    self._give(got)
             seen = self._sends
 
     def _take(self, timeout: float = -1.0) -> bool:
@@ -321,7 +312,7 @@ class UrArm(Arm):
         wait while that ``servoL`` is in flight. servo_pose takes no lock per period (``_busy``, then
         ``_held`` is read; here ``_held`` is set, then ``_busy`` is read: under the GIL one of the two
         sees the other, and servo_pose falls back to the lock). ``timeout`` (s, -1 = none) bounds each
-        wait; returns whether the lock was got, for :meth:`_give`."""
+        wait; returns whether the lock was got (:meth:`_exclusive` releases it)."""
         got = self._lock.acquire(timeout=timeout)
         if got:
             self._held = True
@@ -331,11 +322,16 @@ class UrArm(Arm):
                 time.sleep(0.0001)
         return got
 
-    def _give(self, got: bool) -> None:
-        """Release what :meth:`_take` got."""
-        if got:
-            self._held = _NO_GIL
-            self._lock.release()
+    @contextlib.contextmanager
+    def _exclusive(self, timeout: float = -1.0) -> Iterator[None]:
+        """The control interface for one call but servo_pose's ``servoL`` (:meth:`_take`), given back after."""
+        got = self._take(timeout)
+        try:
+            yield
+        finally:
+            if got:
+                self._held = _NO_GIL
+                self._lock.release()
 
     def _first_state_wait(self) -> None:
         deadline = time.monotonic() + max(0.5, 20 * self._period)
@@ -481,13 +477,10 @@ class UrArm(Arm):
         pose = [*np.asarray(pos, dtype=float).tolist(), *qt.to_rotvec(np.asarray(quat, dtype=float)).tolist()]
 
         def ask() -> tuple[bool, bool]:  # under the command lock: the keeper's kick would break the hand-shake
-            got = self._take()
-            try:
+            with self._exclusive():
                 self._sends += 1  # the request is an RTDE input package: it feeds the script's watchdog
                 ok = bool(c.isPoseWithinSafetyLimits(pose))
                 return ok, ok or bool(c.isProgramRunning())  # ur_rtde answers False when the script stopped
-            finally:
-                self._give(got)
 
         # ur_rtde can wait for the script's answer without a timeout: bound it, or a dead script hangs the run
         done, result = call_with_timeout(ask, timeout=self.config.call_timeout_s)
@@ -502,22 +495,16 @@ class UrArm(Arm):
     def teach_mode(self, enabled: bool) -> None:
         c = self._need_control()
         if enabled:
-            got = self._take()
-            try:
+            with self._exclusive():
                 ok = c.teachMode()
                 self._sends += 1
-            finally:
-                self._give(got)
             if not ok:
                 raise self._refused("teachMode", hint="clear protective stops on the pendant")
             self._mode = "teach"
         elif self._mode == "teach":
-            got = self._take()
-            try:
+            with self._exclusive():
                 c.endTeachMode()
                 self._sends += 1
-            finally:
-                self._give(got)
             self._mode = "idle"
 
     def servo_pose(self, pos: np.ndarray, quat: np.ndarray) -> None:
@@ -641,12 +628,9 @@ class UrArm(Arm):
             ang, self.clamped = ang * (cfg.safety.max_tcp_ang_speed / m), self.clamped + 1
         self._mode = "speed"
         self._cmd = None
-        got = self._take()
-        try:
+        with self._exclusive():
             ok = c.speedL([*lin.tolist(), *ang.tolist()], cfg.safety.max_tcp_accel, 0.0)
             self._sends += 1
-        finally:
-            self._give(got)
         if not ok:
             raise self._refused("speedL")
 
@@ -657,12 +641,9 @@ class UrArm(Arm):
             time.sleep(self._period)
             return
         if self._sends == self._sends_seen:
-            got = self._take()
-            try:
+            with self._exclusive():
                 c.kickWatchdog()
                 self._sends += 1
-            finally:
-                self._give(got)
         self._sends_seen = self._sends
         c.waitPeriod(self._cycle)
         r = self._rtde_r
@@ -675,11 +656,8 @@ class UrArm(Arm):
         without it: a call abandoned on a dead controller (still holding the lock) must not keep
         ``stopScript`` from being sent."""
         def locked(*a: Any) -> Any:
-            got = self._take(timeout=0.05)
-            try:
+            with self._exclusive(timeout=0.05):
                 return fn(*a)
-            finally:
-                self._give(got)
 
         done, result = call_with_timeout(locked, *args, timeout=self.config.call_timeout_s)
         if not done:

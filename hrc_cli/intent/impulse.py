@@ -47,10 +47,9 @@ from hrc_cli.config import Section, Settings, setting
 from hrc_cli.errors import DeviceError, InputError
 from hrc_cli.intent import RULES
 from hrc_cli.intent.kalman import KalmanParams, WrenchKalman
-from hrc_cli.intent.pulse_level import LevelRule, LevelRuleParams
+from hrc_cli.intent.pulse_level import ACCELERATE, CONSTANT, DECELERATE, LevelRule, LevelRuleParams
 from hrc_cli.intent.pulse_template import TemplateRuleParams
 
-ACCELERATE, CONSTANT, DECELERATE = 1, 0, -1
 NAMES = {ACCELERATE: "accelerate", CONSTANT: "constant", DECELERATE: "decelerate"}
 PHASES = ("standstill", "initiation", "operation", "termination")
 PHASE_CODE = {name: i for i, name in enumerate(PHASES)}

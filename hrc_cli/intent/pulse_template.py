@@ -50,9 +50,8 @@ from typing import Any
 
 from hrc_cli.config import Settings, setting
 from hrc_cli.intent.kalman import KalmanParams, SharedCovariance
-from hrc_cli.intent.pulse_level import LevelRule, robust_sd
+from hrc_cli.intent.pulse_level import ACCELERATE, CONSTANT, DECELERATE, LevelRule, robust_sd
 
-ACCELERATE, CONSTANT, DECELERATE = 1, 0, -1
 RISING, HOLDING, RELAXING = 0, 1, 2
 
 
