@@ -360,6 +360,20 @@ def test_begin_episode_resets_operator_and_goes_home(profile):
     assert arm.mode == "servo" and op.resets == [3, 4]
 
 
+def test_the_first_reading_after_going_home_is_at_rest(profile):
+    # The joint servo's old target (the pose before the reset) once stayed in d.ctrl, so the first
+    # reading at home saw the arm accelerating back: |F| 6.8 N with nobody at the handle.
+    arm = _arm(profile)
+    p0, q0 = arm.state().pos.copy(), arm.state().quat.copy()
+    for k in range(300):
+        arm.servo_pose(p0 + np.array([0.0, 0.1, 0.05]) * (k / 300), q0)
+        arm.wait_period()
+    arm.begin_episode(1)
+    first = np.linalg.norm(arm.state().wrench[:3])
+    arm.wait_period()
+    assert first < 0.5 and np.linalg.norm(arm.state().wrench[:3]) < 0.5  # noise 0.05 N per axis
+
+
 def test_impedance_push_deflects_by_force_over_stiffness(profile):
     # Hooke: a 20 N push against 1000 N/m moves the tool ~20 mm (a MuJoCo mj_step1/2 loop measured 21.6 mm).
     push = ConstantWrench(force=(0.0, 0.0, -20.0), t_on=0.3)

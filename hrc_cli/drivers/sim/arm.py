@@ -465,6 +465,7 @@ class SimArm(Arm):
         d.qacc_warmstart[:] = 0.0
         d.xfrc_applied[:] = 0.0
         d.qfrc_applied[:] = 0.0
+        d.ctrl[:] = d.qpos[: m.nu]  # the joint servo's target at rest: the old target would pull the arm back
         mujoco.mj_forward(m, d)
         self.servo.kinematics_changed()  # new kinematics within the same step
         self._hold_here()
