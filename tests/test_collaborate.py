@@ -46,6 +46,18 @@ def test_eight_cycles_meet_the_issue_bars(run8):
     assert on_disk["mode"] == "learning"
 
 
+def test_the_dither_measures_the_persons_hand_in_every_cycle(run8):
+    """The hand stiffness Eq. 13's estimate takes is the person's own (learn/hand.py), not a guess."""
+    _, summary = run8
+    person = operator_module.OperatorParams.from_profile(load_profile("rod-groove"))
+    for c in summary["per_cycle"]:
+        h = c["hand"]
+        assert h["measured_stiffness"] == pytest.approx(person.stiffness, rel=0.3), c["cycle"]
+        assert h["measured_damping"] == pytest.approx(person.damping, rel=0.1), c["cycle"]
+        assert h["stiffness_used"] == pytest.approx(person.stiffness, rel=0.1), c["cycle"]
+    assert summary["final"]["hand_stiffness"] == summary["per_cycle"][-1]["hand"]["stiffness_used"]
+
+
 def test_policy_file_and_recordings(run8):
     from hrc_cli.io.recording import read_recording
     from hrc_cli.learn.policy import load_policy

@@ -60,10 +60,22 @@ class LearningRates(Settings, table="learning"):
                                  "d + F / variance_hand_stiffness across the path (F: the F/T force); stiffness: the same with "
                                  "the robot's impedance force K_r d for F")
     hand_stiffness: float = setting(800.0, key="variance_hand_stiffness", unit="N/m", above=0.0, max=1e6,
-                                    help="force, stiffness: the person's hand stiffness assumed by the estimate (the stiff end of the population)")
+                                    help="force, stiffness: the hand stiffness the estimate assumes (the stiff end of the population) when "
+                                         "variance_hand_estimate is fixed, or until the dither has measured one")
+    hand_estimate: str = setting("dither", key="variance_hand_estimate", choices=("fixed", "dither"),
+                                 help="force, stiffness: K_h is variance_hand_stiffness (fixed), or the person's own, measured "
+                                      "with a small dither across the middle of the path (dither; learn/hand.py)")
+    dither_amplitude: float = setting(0.001, unit="m", min=0.0, max=0.005,
+                                      help="dither: the amplitude of each of its two sinusoids (3 and 5 Hz) across the path, "
+                                           "over 25-75 % of it; 0: no dither (as fixed)")
     force_cutoff: float = setting(2.0, key="variance_force_cutoff", unit="Hz", min=0.0, max=100.0,
                                   help="force: the F/T force's low-pass before the estimate (median of 5 samples, then zero-phase "
                                        "Butterworth; removes tremor, noise, stale samples; below the 8-12 Hz tremor: a choice); 0: the raw reading")
+
+    @property
+    def dithers(self) -> bool:
+        """Whether the cycles dither the command to measure the person's hand (:mod:`hrc_cli.learn.hand`)."""
+        return self.hand_estimate == "dither" and self.variance != "paper" and self.dither_amplitude > 0.0
 
 
 @dataclass

@@ -79,6 +79,7 @@ def report(path: Path, *, ui: Ui, out_dir: Path | None = None, options: dict[str
             " / ".join(f"{v:.1f}" for v in f["alignment"].values())]] if "alignment" in f else []),
         *([["effort, last cycle: mean |F| (N) / int |F| dt (N s)",
             f"{f['effort_mean_n'][-1]:.2f} / {f['effort_impulse_ns'][-1]:.1f}"]] if f.get("effort_mean_n") else []),
+        *([["hand stiffness, measured by the dither (N/m)", _r(f["hand_stiffness"], 0)]] if f.get("hand_stiffness") else []),
     ])
     pairing = cycles[-1].get("alignment") if cycles else None
     figures = _figures(arr, [c["cycle"] for c in cycles], out, pairing)
@@ -252,6 +253,7 @@ def print_summary(ui: Any, summary: dict[str, Any]) -> None:
         [f"align time p50 (ms): {' / '.join(ALIGNERS)}", " / ".join(_fmt(f["align_ms_p50"][m]) for m in ALIGNERS)],
         ["effort, last cycle: mean |F| (N) / int |F| dt (N s)",
          f"{_fmt(f['effort_mean_n'][-1])} / {_fmt(f['effort_impulse_ns'][-1])}" if f["effort_mean_n"] else "n/a"],
+        ["hand stiffness, measured by the dither (N/m)", _fmt(f.get("hand_stiffness"))],
     ]
     ui.table(f"after {summary['cycles']} cycles ({summary['align']} alignment)", ["result", "value"], rows)
     ui.info(f"policy: {summary['files']['policy']}   summary: {Path(summary['files']['policy']).parent / 'summary.json'}")

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +28,7 @@ from hrc_cli.drivers import World, open_world, paced
 from hrc_cli.drivers.world import UnknownScenario
 from hrc_cli.errors import HrcError, InputError
 from hrc_cli.io.recording import RecordingWriter, portable_path, time_base_for
-from hrc_cli.learn import ALIGNERS
+from hrc_cli.learn import ALIGNERS, hand
 from hrc_cli.learn.learner import LearningRates, align_all, learn_cycle
 from hrc_cli.learn.metrics import distance_measure, max_deviation, normalised_path_length, point_to_polyline
 from hrc_cli.learn.policy import FORMAT as POLICY_FORMAT
@@ -52,6 +52,7 @@ HEADLINE = (
     Headline("final.speed_error_whole_max", "speed error, whole path (max, of peak speed)", "speed err."),
     Headline("final.nu_c_max", "learned speed factor nu_c, max", "nu_c max"),
     Headline("final.effort_mean_n", "effort, last cycle: mean |F| (N)", "|F| (N)"),
+    Headline("final.hand_stiffness", "hand stiffness measured by the dither (N/m)", "K_h (N/m)"),
     Headline("final.stops_detected", "stops detected", "stops"),
 )
 COLUMNS = ("cycle", "T (s)", "nu mean", "nu max", "dev (mm)", "DM", "K lateral (N/m)", "stops")
@@ -288,7 +289,9 @@ def _cycle(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfi
             "seed": str(args.seed), "scenario": kind}
     with RecordingWriter(out / f"cycle-{cycle:02d}.mcap", metadata=meta, background=paced(args.driver, args.realtime),
                          time_base=time_base_for(args.driver), live=args.live) as rec:
-        hooks = LearningHooks(ref, cfg.scaling, stop_fraction=cfg.rates.stop_fraction, recorder=rec, bounds=cfg.bounds)
+        dither = hand.Dither(cfg.rates.dither_amplitude) if cfg.rates.dithers else None
+        hooks = LearningHooks(ref, cfg.scaling, stop_fraction=cfg.rates.stop_fraction, recorder=rec, bounds=cfg.bounds,
+                              dither=dither)
         adm = Admittance.from_profile(args.profile)
         loop = ControlLoop(arm, limits, mode="servo", admittance=adm, recorder=rec, realtime=args.realtime,
                            payload=Payload.from_profile(args.profile),
@@ -306,8 +309,12 @@ def _cycle(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfi
     if not res.finished:
         raise HrcError(f"cycle {cycle} did not reach the end of the path within {res.duration:.1f} s")
     samples = hooks.samples()
-    aligned = align_all(tab, samples, cfg.rates)  # every method on the same data; the chosen one is learned
-    new, diag = learn_cycle(policy, samples, args.align, cfg.rates, kappa=aligned[args.align].kappa)
+    measured = hooks.hand_impedance()
+    k_hand = hand.stiffness_to_use(measured, [(c.get("hand") or {}).get("measured_stiffness") for c in policy.history],
+                                   cfg.rates.hand_stiffness)
+    rates = replace(cfg.rates, hand_stiffness=k_hand)
+    aligned = align_all(tab, samples, rates)  # every method on the same data; the chosen one is learned
+    new, diag = learn_cycle(policy, samples, args.align, rates, kappa=aligned[args.align].kappa)
     new_tab = new.tables()
     stops = _count_runs(diag["stopped_samples"])
     nu = samples.nu
@@ -326,6 +333,7 @@ def _cycle(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfi
         "k_lateral_max": float(lateral.max()),
         "stops": stops,
         "suspended_fraction": float(np.mean(diag["suspended"])),
+        "hand": hand.summary(measured, k_hand) if cfg.rates.dithers else None,
         "alignment": {m: a.distance_mm for m, a in aligned.items()},
         "align_ms": {m: a.ms for m, a in aligned.items()},
         **_effort(samples.t, hooks.array("force")),
@@ -345,6 +353,12 @@ def _cycle(args: SessionArgs, arm: Any, limits: SafetyLimits, cfg: LearningConfi
     }
     if hooks.rows["gt_pos"]:
         arr["gt_pos"] = hooks.array("gt_pos")
+    if hooks.rows["dither_env"]:
+        arr["dither_env"] = hooks.array("dither_env")
+        arr["dither_dir"] = hooks.array("dither_dir")
+        arr["ref_pos"] = hooks.array("ref_pos")
+        arr["measured_pos"] = hooks.array("pos")  # with the dither (pos, force: without)
+        arr["measured_force"] = hooks.array("force")
     return new, row, info, arr
 
 
@@ -404,6 +418,8 @@ def _final_metrics(world: World, policy: Policy, intended: np.ndarray | None,
                       for m in ALIGNERS},
         "align_ms_p50": {m: float(np.median([c["align_ms"][m] for c in per_cycle])) if per_cycle else float("nan")
                          for m in ALIGNERS},
+        # the hand stiffness (N/m) the last cycle's Eq. 13 took (variance_hand_estimate; null when fixed)
+        "hand_stiffness": (per_cycle[-1].get("hand") or {}).get("stiffness_used") if per_cycle else None,
         "effort_mean_n": [c["effort_mean_n"] for c in per_cycle],
         "effort_impulse_ns": [c["effort_impulse_ns"] for c in per_cycle],
         "_u": u, "_nu_c": tab.nu_c, "_kdiag": tab.kdiag, "_nu_pref": np.full(u.size, np.nan),

@@ -19,6 +19,7 @@ import numpy as np
 
 from hrc_cli.config import Settings, setting
 from hrc_cli.control.loop import Reference, StepContext
+from hrc_cli.learn import hand
 from hrc_cli.learn.learner import CycleSamples
 from hrc_cli.learn.policy import PolicyTables
 from hrc_cli.learn.speed import human_speed_factor, speed_factor
@@ -41,10 +42,11 @@ class SpeedScaling(Settings, table="speed_scaling"):
     stop_hold: bool = setting(True, help="while the person stops the robot, hold it where it comes to rest "
                                          "(false: the paper, the learned impedance throughout)")
     hold_stiffness: float = setting(10000.0, unit="N/m", above=0.0, max=1e6,
-                                    help="stop_hold: the tangential stiffness of the hold (critically damped)")
+                                    help="stop_hold: the stiffness of the hold on every axis (critically damped)")
 
 
 HOLD_RELEASE_S = 0.3  # s, time constant of the return onto the path after a stop (``stop_hold``)
+DITHER_FADE_S = 0.02  # s, time constant of the dither's fade when the person stops the robot
 
 
 class PolicyReference:
@@ -98,8 +100,10 @@ class LearningHooks:
     """Speed scaling, variable stiffness and sample collection for one cycle."""
 
     def __init__(self, ref: PolicyReference, scaling: SpeedScaling, *, stop_fraction: float = 0.3,
-                 recorder: Any | None = None, learn_speed: bool = True, bounds: StiffnessBounds | None = None) -> None:
+                 recorder: Any | None = None, learn_speed: bool = True, bounds: StiffnessBounds | None = None,
+                 dither: hand.Dither | None = None) -> None:
         self.ref = ref
+        self.dither = dither
         self.sc = scaling
         self.rec = recorder
         self.stop_fraction = stop_fraction
@@ -112,12 +116,15 @@ class LearningHooks:
         self._hold: tuple[np.ndarray, np.ndarray] | None = None
         self._anchor: np.ndarray | None = None
         self._offset: np.ndarray | None = None  # added to the command while held and while it fades
-        if scaling.stop_hold and bounds is not None:  # K, D with a stiff tangential axis (critically damped)
-            kd = tab.kdiag.copy()
-            kd[:, 0] = scaling.hold_stiffness
+        self._dither_env = 0.0  # this period's dither envelope and direction (the reference's normal)
+        self._dither_gate = 1.0  # 0 while the person stops the robot
+        self._dither_dir = np.zeros(3)
+        if scaling.stop_hold and bounds is not None:  # K, D stiff on every axis (critically damped)
+            kd = np.full_like(tab.kdiag, scaling.hold_stiffness)
             self._hold = (to_base(kd, tab.frame), to_base(damping_diag(kd, bounds.mass, bounds.damping_ratio), tab.frame))
         self.rows: dict[str, list[Any]] = {k: [] for k in ("t", "pos", "quat", "nu", "nu_c", "nu_h", "phase", "gt_pos",
-                                                           "gt_quat", "gt_intention", "force", "lin_vel", "k")}
+                                                           "gt_quat", "gt_intention", "force", "lin_vel", "k",
+                                                           "dither_env", "dither_dir", "ref_pos")}
         self._nu_c = 1.0
         self._nu_h = 0.0
 
@@ -140,7 +147,7 @@ class LearningHooks:
 
         Ours (``[speed_scaling] stop_hold``): while the person stops the robot (the stop rule of the
         temporal learning, ``nu < stop_fraction nu_c`` with ``nu_h < 0``), the arm is held where it can
-        come to rest under the acceleration limit, stiff along the path (``hold_stiffness``, critically
+        come to rest under the acceleration limit, stiff on every axis (``hold_stiffness``, critically
         damped: a stop is a hold, speed is what ``nu`` is for); when the person lets go the hold fades
         back onto the path (``HOLD_RELEASE_S``). With the learned tangential stiffness (<= ``kt_max``)
         and the frozen phase's point as the target, a 20 N push swings the arm back by the overshoot
@@ -149,8 +156,9 @@ class LearningHooks:
         if adm is None:
             return
         k, d = self._k, self._d
+        stopping = ctx.nu < self.stop_fraction * self._nu_c and self._nu_h < 0.0
         if self._hold is not None:
-            if ctx.nu < self.stop_fraction * self._nu_c and self._nu_h < 0.0:
+            if stopping:
                 k, d = self._hold
                 if self._anchor is None:  # onset: hold where the arm can come to rest, not at the frozen phase
                     self._anchor = self._rest_offset(ctx)
@@ -162,6 +170,14 @@ class LearningHooks:
                     self._offset = None
             if self._offset is not None and ctx.command_pos is not None:
                 ctx.command_pos = ctx.command_pos + self._offset
+        if self.dither is not None and ctx.command_pos is not None:
+            # a stop stops the dither too (DITHER_FADE_S); it fades back in as the hold does
+            tc = DITHER_FADE_S if stopping else HOLD_RELEASE_S
+            self._dither_gate += ((0.0 if stopping else 1.0) - self._dither_gate) * (1.0 - math.exp(-ctx.loop.period / tc))
+            self._dither_env = self.dither.envelope(self.ref.x / (self.ref.g - 1)) * self._dither_gate
+            n = self.ref.at(self.ref.tab.frame)[:, 1]  # the reference's normal
+            self._dither_dir = n / max(float(np.linalg.norm(n)), 1e-12)
+            ctx.command_pos = ctx.command_pos + self._dither_dir * self.dither.offset(float(ctx.state.t), self._dither_env)
         adm.set_stiffness(self.ref.at(k), self.ref.at(d))
         adm.set_rot_stiffness(float(self.ref.at(self._kr)))
 
@@ -188,6 +204,10 @@ class LearningHooks:
         r["lin_vel"].append(st.lin_vel)
         kd = self.ref.at(self._kd)
         r["k"].append(kd)
+        if self.dither is not None and ctx.reference is not None:
+            r["dither_env"].append(self._dither_env)
+            r["dither_dir"].append(self._dither_dir)
+            r["ref_pos"].append(ctx.reference.pos)
         gt = ctx.ground_truth
         if gt is not None and "pos" in gt:
             r["gt_pos"].append(np.asarray(gt["pos"], dtype=float))
@@ -203,12 +223,45 @@ class LearningHooks:
     # --- results ---------------------------------------------------------------------------------
 
     def samples(self) -> CycleSamples:
+        """What the learner takes from this cycle; with a dither, the positions and forces without its
+        fitted response (:func:`hrc_cli.learn.hand.remove`): it is neither the person's path nor their variability."""
         r = self.rows
+        t = np.asarray(r["t"])
+        pos = np.asarray(r["pos"])
+        force = np.asarray(r["force"], dtype=float).reshape(-1, 3)
+        along = self._along()
+        if along is not None:
+            e, env, disp, f_e = along
+            freqs = self.dither.frequencies if self.dither is not None else ()
+            pos, force = hand.remove(t, pos, disp, e, env, freqs), hand.remove(t, force, f_e, e, env, freqs)
         return CycleSamples(
-            t=np.asarray(r["t"]), pos=np.asarray(r["pos"]), quat=np.asarray(r["quat"]), nu=np.asarray(r["nu"]),
-            nu_c=np.asarray(r["nu_c"]), nu_h=np.asarray(r["nu_h"]), phase=np.asarray(r["phase"]),
-            force=np.asarray(r["force"], dtype=float).reshape(-1, 3),
+            t=t, pos=pos, quat=np.asarray(r["quat"]), nu=np.asarray(r["nu"]),
+            nu_c=np.asarray(r["nu_c"]), nu_h=np.asarray(r["nu_h"]), phase=np.asarray(r["phase"]), force=force,
         )
+
+    def hand_impedance(self) -> tuple[float, float, float] | None:
+        """The person's hand ``(K, D, M)`` from this cycle's dither (:func:`hrc_cli.learn.hand.hand_impedance`
+        on the displacement from the reference and the force, along the dither); None without one."""
+        along = self._along()
+        if along is None or self.dither is None:
+            return None
+        _, env, disp, f_e = along
+        return hand.hand_impedance(self.array("t"), disp, f_e, env, self.dither.frequencies)
+
+    def _along(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """Direction (n, 3), envelope, displacement from the reference and force along the dither; None
+        without a dither in this cycle."""
+        r = self.rows
+        if self.dither is None or not len(r["dither_env"]) == len(r["t"]) > 0:
+            return None
+        env = self.array("dither_env")
+        on = np.flatnonzero(env > 0.0)
+        if on.size == 0:
+            return None
+        e = self.array("dither_dir")
+        e[: on[0]], e[on[-1] + 1:] = e[on[0]], e[on[-1]]  # outside the span: held (the fit high-passes it)
+        disp = np.sum((self.array("pos") - self.array("ref_pos")) * e, axis=1)
+        return e, env, disp, np.sum(self.array("force") * e, axis=1)
 
     def array(self, key: str) -> np.ndarray:
         return np.asarray(self.rows[key], dtype=float)
