@@ -32,7 +32,7 @@ def _hand_run(k: float, d: float, m: float, seed: int = 0, dt: float = 0.002, se
 @pytest.mark.parametrize(("k", "d", "m"), [(275.0, 13.8, 0.1), (800.0, 40.0, 1.5), (120.0, 6.0, 0.0)])
 def test_the_dither_measures_the_hands_stiffness_damping_and_mass(k, d, m):
     t, x, f, env, _ = _hand_run(k, d, m)
-    est = hand.hand_impedance(t, x, f, env, hand.Dither(0.001).frequencies)
+    est = hand.analyse(t, x, f, env, hand.Dither(0.001).frequencies).impedance
     assert est is not None
     assert est[0] == pytest.approx(k, rel=0.05)
     assert est[1] == pytest.approx(d, rel=0.05)
@@ -41,27 +41,26 @@ def test_the_dither_measures_the_hands_stiffness_damping_and_mass(k, d, m):
 
 def test_one_frequency_cannot_separate_stiffness_from_mass():
     t, x, f, env, _ = _hand_run(275.0, 13.8, 1.5)
-    assert hand.hand_impedance(t, x, f, env, (3.0,)) is None
+    assert hand.analyse(t, x, f, env, (3.0,)).impedance is None
 
 
 def test_no_dither_at_the_handle_measures_nothing():
     t, x, f, env, _ = _hand_run(275.0, 13.8, 0.1)
-    assert hand.hand_impedance(t, 0.0 * x, f, env, (3.0, 5.0)) is None
-    assert hand.hand_impedance(t, x, f, np.zeros(t.size), (3.0, 5.0)) is None
+    assert hand.analyse(t, 0.0 * x, f, env, (3.0, 5.0)).impedance is None
+    assert hand.analyse(t, x, f, np.zeros(t.size), (3.0, 5.0)).impedance is None
 
 
-def test_remove_takes_the_dither_out_and_keeps_the_slow_path():
-    t, x, _, env, r = _hand_run(275.0, 13.8, 0.1)
-    e = np.tile([0.0, 0.6, 0.8], (t.size, 1))  # the dither's direction
-    slow = np.column_stack([0.01 * np.sin(2 * math.pi * 0.3 * t), 0.02 * t, np.full(t.size, 0.5)])
+def test_the_fitted_dither_part_is_the_dither_and_nothing_else():
+    t, x, f, env, r = _hand_run(275.0, 13.8, 0.1)
     freqs = hand.Dither(0.001).frequencies
-    resp = x - 2e-4 * np.sin(2 * math.pi * 10.0 * t)  # the handle's dither response (here the dither itself)
-    out = hand.remove(t, slow + resp[:, None] * e, resp, e, env, freqs)
-    assert np.max(np.abs(r)) > 1.5e-3
-    assert np.max(np.abs(out - slow)) < 1e-6  # the dither is gone, the rest untouched
     tremor = 2e-4 * np.sin(2 * math.pi * 10.0 * t)
-    kept = hand.remove(t, slow + tremor[:, None] * e, tremor, e, env, freqs)
-    assert np.max(np.abs(kept - slow - tremor[:, None] * e)) < 2e-5  # what is not the dither stays (10 % of the tremor)
+    resp = x - tremor  # the handle's dither response (here the dither itself)
+    slow = 0.01 * np.sin(2 * math.pi * 0.3 * t)
+    assert np.max(np.abs(r)) > 1.5e-3
+    fitted = hand.analyse(t, slow + resp, f, env, freqs).displacement
+    assert np.max(np.abs(fitted - resp)) < 1e-6  # the slow path is not taken for the dither
+    kept = hand.analyse(t, slow + tremor, f, env, freqs).displacement
+    assert np.max(np.abs(kept)) < 2e-5  # nor a 10 Hz tremor (under 10 % of it)
 
 
 def test_the_stiffness_used_is_the_median_of_the_plausible_measurements():

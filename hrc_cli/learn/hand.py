@@ -7,12 +7,12 @@ caused by what the person intends. An external excitation can: over the middle o
 command gets a small sum of sinusoids across the path (:class:`Dither`, two frequencies above the
 voluntary band and below the 8-12 Hz tremor), and the hand answers it as an impedance,
 ``F(w) = -(K - M w^2 + i w D) x(w)`` at the handle. The handle's displacement
-at the dither's frequencies (a least-squares lock-in, :func:`fit`) is what the robot did to the hand,
+at the dither's frequencies (a least-squares lock-in, :func:`fit`, in :func:`analyse`) is what the robot did to the hand,
 and a least-squares fit of the force on it, ``F = -(K x + D x' + M x'')``, gives ``K``, ``D`` and ``M``
 (the arm's inertia and the handle's mass beyond the sensor; with one frequency ``K`` and ``M`` are not
 separable). Perturbation is how endpoint stiffness is measured in motor control (Mussa-Ivaldi, Hogan &
 Bizzi 1985; stochastic perturbations: Perreault, Kirsch & Crago 2001). The learning step then takes
-the positions and forces with the fitted dither response subtracted (:func:`remove`), so the dither
+the positions and forces with the fitted dither parts subtracted (:class:`DitherFit`), so the dither
 is neither learned as path nor as variance.
 """
 
@@ -84,31 +84,43 @@ def component(t: np.ndarray, coef: np.ndarray, envelope: np.ndarray, frequencies
     return _regressors(np.asarray(t, dtype=float), np.asarray(envelope, dtype=float), frequencies) @ coef
 
 
-def hand_impedance(t: np.ndarray, disp: np.ndarray, force: np.ndarray, envelope: np.ndarray,
-                   frequencies: tuple[float, ...]) -> tuple[float, float, float] | None:
-    """``(K, D, M)`` of the hand (N/m, N s/m, kg) from the handle's displacement and the person's force
-    along the dither (``disp``, ``force``: (n,) m and N; ``envelope``: the dither's, 0 outside its span).
+@dataclass(frozen=True)
+class DitherFit:
+    """One cycle's dither, analysed: its part of the displacement and of the force along it ((n,) m
+    and N, what :func:`analyse` fitted) and the hand's ``(K, D, M)`` (None when not measurable)."""
 
-    The displacement's dither response ``x^`` (:func:`fit`, :func:`component`) is what the robot did to
-    the hand, uncorrelated with what the person does; least squares of the force on it,
-    ``F = -(K x^ + D x^' + M x^'')`` (both sides high-passed alike, as in :func:`fit`), so the ramps of
-    the envelope are modelled too. None with fewer than two frequencies (``K`` and ``M`` are then not
-    separable), when the span is shorter than 3 periods of the lowest one, or when the displacement at
-    a frequency is below 1 um (no dither reached the handle)."""
+    displacement: np.ndarray
+    force: np.ndarray
+    impedance: tuple[float, float, float] | None
+
+
+def analyse(t: np.ndarray, disp: np.ndarray, force: np.ndarray, envelope: np.ndarray,
+            frequencies: tuple[float, ...]) -> DitherFit:
+    """The dither's part of the handle's displacement and of the person's force along it (``disp``,
+    ``force``: (n,) m and N; ``envelope``: the dither's, 0 outside its span), and the hand's impedance.
+
+    The displacement's dither part ``x^`` (:func:`fit`, :func:`component`) is what the robot did to the
+    hand, uncorrelated with what the person does; least squares of the force on it,
+    ``F = -(K x^ + D x^' + M x^'')`` (N/m, N s/m, kg; both sides high-passed alike, as in :func:`fit`),
+    so the ramps of the envelope are modelled too. The impedance is None with fewer than two
+    frequencies (``K`` and ``M`` are then not separable), when the span is shorter than 3 periods of
+    the lowest one, or when the displacement at a frequency is below 1 um (no dither reached the
+    handle)."""
     t = np.asarray(t, dtype=float)
     env = np.asarray(envelope, dtype=float)
-    idx = np.flatnonzero(env > 0.0)
-    if len(frequencies) < 2 or idx.size < 8 or t[idx[-1]] - t[idx[0]] < 3.0 / min(frequencies):
-        return None
+    f = np.asarray(force, dtype=float)
     coef = fit(t, disp, env, frequencies)
-    if np.min(np.hypot(coef[0::2], coef[1::2])) < 1e-6:  # each frequency's amplitude
-        return None
     x = component(t, coef, env, frequencies)
+    f_part = component(t, fit(t, f, env, frequencies), env, frequencies)
+    idx = np.flatnonzero(env > 0.0)
+    if (len(frequencies) < 2 or idx.size < 8 or t[idx[-1]] - t[idx[0]] < 3.0 / min(frequencies)
+            or np.min(np.hypot(coef[0::2], coef[1::2])) < 1e-6):  # each frequency's amplitude
+        return DitherFit(x, f_part, None)
     xd = np.gradient(x, t)
     corner = 0.5 * min(frequencies)
     a = _highpass(t, np.column_stack([x, xd, np.gradient(xd, t)]), corner)
-    (k, d, m), *_ = np.linalg.lstsq(a, -_highpass(t, np.asarray(force, dtype=float), corner), rcond=None)
-    return float(k), float(d), float(m)
+    (k, d, m), *_ = np.linalg.lstsq(a, -_highpass(t, f, corner), rcond=None)
+    return DitherFit(x, f_part, (float(k), float(d), float(m)))
 
 
 #: N/m: a measured hand stiffness outside this is not used (a contact or a push in the span; the
@@ -129,13 +141,3 @@ def summary(measured: tuple[float, float, float] | None, used: float) -> dict[st
     stiffness the learning step took."""
     k, d, m = measured if measured else (None, None, None)
     return {"measured_stiffness": k, "measured_damping": d, "measured_mass": m, "stiffness_used": used}
-
-
-def remove(t: np.ndarray, x: np.ndarray, along: np.ndarray, direction: np.ndarray, envelope: np.ndarray,
-           frequencies: tuple[float, ...]) -> np.ndarray:
-    """``x`` (n, 3) without the dither's part along ``direction`` (n, 3, unit rows): :func:`fit` on
-    ``along`` (n,: the signal's component along the dither, e.g. the displacement from the reference),
-    that component subtracted along ``direction``. The dither is neither the person's path nor their
-    variability; nothing else of the signal changes."""
-    coef = fit(t, along, envelope, frequencies)
-    return np.asarray(x, dtype=float) - component(t, coef, envelope, frequencies)[:, None] * np.asarray(direction, dtype=float)

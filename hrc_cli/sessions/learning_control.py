@@ -119,6 +119,9 @@ class LearningHooks:
         self._dither_env = 0.0  # this period's dither envelope and direction (the reference's normal)
         self._dither_gate = 1.0  # 0 while the person stops the robot
         self._dither_dir = np.zeros(3)
+        self._normals = np.ascontiguousarray(tab.frame[:, :, 1]) if dither is not None else np.zeros((0, 3))
+        self._fitted: tuple[np.ndarray, hand.DitherFit] | None = None
+        self._stopping = False  # the person stops the robot (before_command, this period)
         if scaling.stop_hold and bounds is not None:  # K, D stiff on every axis (critically damped)
             kd = np.full_like(tab.kdiag, scaling.hold_stiffness)
             self._hold = (to_base(kd, tab.frame), to_base(damping_diag(kd, bounds.mass, bounds.damping_ratio), tab.frame))
@@ -152,11 +155,11 @@ class LearningHooks:
         back onto the path (``HOLD_RELEASE_S``). With the learned tangential stiffness (<= ``kt_max``)
         and the frozen phase's point as the target, a 20 N push swings the arm back by the overshoot
         plus ``F / k`` and it comes below 1 cm/s only after 0.3-0.4 s in later cycles."""
+        stopping = self._stopping = ctx.nu < self.stop_fraction * self._nu_c and self._nu_h < 0.0
         adm = ctx.loop.admittance
         if adm is None:
             return
         k, d = self._k, self._d
-        stopping = ctx.nu < self.stop_fraction * self._nu_c and self._nu_h < 0.0
         if self._hold is not None:
             if stopping:
                 k, d = self._hold
@@ -175,9 +178,10 @@ class LearningHooks:
             tc = DITHER_FADE_S if stopping else HOLD_RELEASE_S
             self._dither_gate += ((0.0 if stopping else 1.0) - self._dither_gate) * (1.0 - math.exp(-ctx.loop.period / tc))
             self._dither_env = self.dither.envelope(self.ref.x / (self.ref.g - 1)) * self._dither_gate
-            n = self.ref.at(self.ref.tab.frame)[:, 1]  # the reference's normal
-            self._dither_dir = n / max(float(np.linalg.norm(n)), 1e-12)
-            ctx.command_pos = ctx.command_pos + self._dither_dir * self.dither.offset(float(ctx.state.t), self._dither_env)
+            if self._dither_env > 0.0:  # outside the span the direction is not used (_dither_fit holds it)
+                n = self.ref.at(self._normals)  # the reference's normal
+                self._dither_dir = n / max(float(np.linalg.norm(n)), 1e-12)
+                ctx.command_pos = ctx.command_pos + self._dither_dir * self.dither.offset(float(ctx.state.t), self._dither_env)
         adm.set_stiffness(self.ref.at(k), self.ref.at(d))
         adm.set_rot_stiffness(float(self.ref.at(self._kr)))
 
@@ -214,43 +218,39 @@ class LearningHooks:
             r["gt_quat"].append(np.asarray(gt.get("quat", Q.IDENTITY), dtype=float))
             r["gt_intention"].append(float(gt.get("intention", float("nan"))))
         if self.rec is not None:
-            stopping = float(ctx.nu < self.stop_fraction * self._nu_c and self._nu_h < 0.0)
             self.rec.scalars("/learning/state", float(st.t), {
                 "phase": self.ref.s, "nu": ctx.nu, "nu_c": self._nu_c, "nu_h": self._nu_h,
-                "k_t": float(kd[0]), "k_n": float(kd[1]), "k_b": float(kd[2]), "stopping": stopping,
+                "k_t": float(kd[0]), "k_n": float(kd[1]), "k_b": float(kd[2]), "stopping": float(self._stopping),
             })
 
     # --- results ---------------------------------------------------------------------------------
 
     def samples(self) -> CycleSamples:
         """What the learner takes from this cycle; with a dither, the positions and forces without its
-        fitted response (:func:`hrc_cli.learn.hand.remove`): it is neither the person's path nor their variability."""
+        fitted parts (:func:`hrc_cli.learn.hand.analyse`): it is neither the person's path nor their variability."""
         r = self.rows
-        t = np.asarray(r["t"])
         pos = np.asarray(r["pos"])
         force = np.asarray(r["force"], dtype=float).reshape(-1, 3)
-        along = self._along()
-        if along is not None:
-            e, env, disp, f_e = along
-            freqs = self.dither.frequencies if self.dither is not None else ()
-            pos, force = hand.remove(t, pos, disp, e, env, freqs), hand.remove(t, force, f_e, e, env, freqs)
+        fitted = self._dither_fit()
+        if fitted is not None:
+            e, dither = fitted
+            pos, force = pos - dither.displacement[:, None] * e, force - dither.force[:, None] * e
         return CycleSamples(
-            t=t, pos=pos, quat=np.asarray(r["quat"]), nu=np.asarray(r["nu"]),
+            t=np.asarray(r["t"]), pos=pos, quat=np.asarray(r["quat"]), nu=np.asarray(r["nu"]),
             nu_c=np.asarray(r["nu_c"]), nu_h=np.asarray(r["nu_h"]), phase=np.asarray(r["phase"]), force=force,
         )
 
     def hand_impedance(self) -> tuple[float, float, float] | None:
-        """The person's hand ``(K, D, M)`` from this cycle's dither (:func:`hrc_cli.learn.hand.hand_impedance`
-        on the displacement from the reference and the force, along the dither); None without one."""
-        along = self._along()
-        if along is None or self.dither is None:
-            return None
-        _, env, disp, f_e = along
-        return hand.hand_impedance(self.array("t"), disp, f_e, env, self.dither.frequencies)
+        """The person's hand ``(K, D, M)`` from this cycle's dither (:func:`hrc_cli.learn.hand.analyse`); None
+        without one or when it could not be measured."""
+        fitted = self._dither_fit()
+        return fitted[1].impedance if fitted is not None else None
 
-    def _along(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-        """Direction (n, 3), envelope, displacement from the reference and force along the dither; None
-        without a dither in this cycle."""
+    def _dither_fit(self) -> tuple[np.ndarray, hand.DitherFit] | None:
+        """The dither's direction (n, 3) and its analysis on this cycle's displacement from the reference and
+        force along it, once per cycle (the rows are complete when it is first asked); None without a dither."""
+        if self._fitted is not None:
+            return self._fitted
         r = self.rows
         if self.dither is None or not len(r["dither_env"]) == len(r["t"]) > 0:
             return None
@@ -261,7 +261,9 @@ class LearningHooks:
         e = self.array("dither_dir")
         e[: on[0]], e[on[-1] + 1:] = e[on[0]], e[on[-1]]  # outside the span: held (the fit high-passes it)
         disp = np.sum((self.array("pos") - self.array("ref_pos")) * e, axis=1)
-        return e, env, disp, np.sum(self.array("force") * e, axis=1)
+        self._fitted = (e, hand.analyse(self.array("t"), disp, np.sum(self.array("force") * e, axis=1), env,
+                                        self.dither.frequencies))
+        return self._fitted
 
     def array(self, key: str) -> np.ndarray:
         return np.asarray(self.rows[key], dtype=float)
